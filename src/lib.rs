@@ -4,6 +4,7 @@
 //! is meshed and its structure, modes and added masses are computed once
 //! ([`model`]); flight code steps a small state with pure functions.
 
+pub mod autopilot;
 pub mod cli;
 pub mod config;
 pub mod environment;
