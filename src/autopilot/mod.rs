@@ -3,6 +3,8 @@
 //!
 //! - [`params`]: the parameter table, the parameter protocol and the file the
 //!   values that differ from the defaults are kept in.
+//! - [`mission`]: the mission protocol for missions, geofences and rally
+//!   points, and the [`mission::MissionStore`] guidance reads.
 //!
 //! Everything here is a clock-free state machine: the caller passes the
 //! simulated time since boot and each decoded message with its [`Sender`],
@@ -10,6 +12,7 @@
 //! wall clock, so the lockstep loop stays in charge of time and every
 //! exchange is reproducible in a unit test.
 
+pub mod mission;
 pub mod params;
 
 use mavlink::dialects::common::{
@@ -471,6 +474,32 @@ fn push_status(out: &mut Vec<Outgoing>, route: Route, severity: MavSeverity, tex
 pub(crate) mod testing {
     use super::*;
 
+    /// A commander that records what it is asked and gives one answer.
+    pub struct FakeCommander {
+        pub requests: Vec<Request>,
+        pub answer: Outcome,
+    }
+
+    impl FakeCommander {
+        pub fn answering(answer: Outcome) -> Self {
+            FakeCommander {
+                requests: Vec::new(),
+                answer,
+            }
+        }
+
+        pub fn accepting() -> Self {
+            Self::answering(Outcome::Accepted)
+        }
+    }
+
+    impl Commander for FakeCommander {
+        fn request(&mut self, request: Request) -> Outcome {
+            self.requests.push(request);
+            self.answer.clone()
+        }
+    }
+
     /// QGroundControl on link 0 and MAVSDK on link 1, with their usual ids.
     pub const GCS: Sender = Sender {
         link: 0,
@@ -482,6 +511,47 @@ pub(crate) mod testing {
         system_id: 245,
         component_id: 190,
     };
+
+    pub const HOME: GeoPoint = GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_msl_m: 488.0,
+    };
+
+    /// A vehicle 20 m above home with every sensor healthy.
+    pub fn flying() -> VehicleStatus {
+        VehicleStatus {
+            armed: true,
+            mode: Px4Mode::MISSION,
+            landed: LandedState::InAir,
+            global: Some(GlobalPosition {
+                lat_deg: HOME.lat_deg + 1e-4,
+                lon_deg: HOME.lon_deg,
+                alt_msl_m: HOME.alt_msl_m + 20.0,
+                alt_rel_m: 20.0,
+                velocity_ned: [3.0, 4.0, -0.5],
+            }),
+            local: Some(LocalPosition {
+                position_ned: [11.1, 0.0, -20.0],
+                velocity_ned: [3.0, 4.0, -0.5],
+            }),
+            home: Some(Home {
+                position: HOME,
+                local_ned: [0.0; 3],
+            }),
+            health: Health {
+                gyro: Sensor::OK,
+                accel: Sensor::OK,
+                mag: Sensor::OK,
+                abs_pressure: Sensor::OK,
+                diff_pressure: Sensor::OK,
+                gps: Sensor::OK,
+                ahrs: Sensor::OK,
+                prearm_ok: true,
+            },
+            ..VehicleStatus::default()
+        }
+    }
 }
 
 #[cfg(test)]
