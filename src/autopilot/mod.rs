@@ -1,6 +1,9 @@
 //! The embedded autopilot's MAVLink services: what makes the vehicle look
 //! like PX4 to QGroundControl and MAVSDK (`DESIGN.md` §7, "Vehicle side").
 //!
+//! - [`vehicle_link`]: identity (HEARTBEAT, AUTOPILOT_VERSION), telemetry
+//!   streams with PX4's default rates, the command protocol, TIMESYNC and
+//!   STATUSTEXT.
 //! - [`params`]: the parameter table, the parameter protocol and the file the
 //!   values that differ from the defaults are kept in.
 //! - [`mission`]: the mission protocol for missions, geofences and rally
@@ -14,12 +17,18 @@
 
 pub mod mission;
 pub mod params;
+pub mod vehicle_link;
+
+use std::time::Duration;
 
 use mavlink::dialects::common::{
-    GpsFixType, MavMessage, MavSeverity, MissionState, STATUSTEXT_DATA,
+    GpsFixType, MavCmd, MavMessage, MavSeverity, MissionState, STATUSTEXT_DATA,
 };
 
 use crate::link::Header;
+use mission::MissionServer;
+use params::{ParamServer, Params};
+use vehicle_link::{StreamProfile, VehicleLink};
 
 /// Who we are on every link.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -406,7 +415,7 @@ pub enum Request {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Outcome {
     Accepted,
-    /// Started; the final result follows in a second COMMAND_ACK.
+    /// Started; the final result follows through [`Services::finish_command`].
     InProgress,
     /// Refused; the reason is also sent as a STATUSTEXT.
     Denied(String),
@@ -467,6 +476,103 @@ fn push_status(out: &mut Vec<Outgoing>, route: Route, severity: MavSeverity, tex
             .into_iter()
             .map(|message| Outgoing { route, message }),
     );
+}
+
+/// The three services on all links, as the daemon drives them.
+#[derive(Debug)]
+pub struct Services {
+    link: VehicleLink,
+    params: ParamServer,
+    mission: MissionServer,
+}
+
+impl Services {
+    /// `links`: the stream profile of each link, in the daemon's link order
+    /// (PX4 SITL: the GCS link is "normal", the API link "onboard").
+    pub fn new(identity: Identity, links: &[StreamProfile], params: Params) -> Self {
+        Services {
+            link: VehicleLink::new(identity, links),
+            params: ParamServer::new(identity, links.len(), params),
+            mission: MissionServer::new(identity),
+        }
+    }
+
+    /// Handles one received message; replies are appended to `out`.
+    /// `from.link` indexes the `links` given to [`Services::new`].
+    pub fn handle(
+        &mut self,
+        now: Duration,
+        from: Sender,
+        message: &MavMessage,
+        vehicle: &VehicleStatus,
+        commander: &mut dyn Commander,
+        out: &mut Vec<Outgoing>,
+    ) {
+        if self.params.handle(from, message, out) {
+            return;
+        }
+        if self
+            .mission
+            .handle(now, from, message, vehicle, commander, out)
+        {
+            return;
+        }
+        self.link.handle(
+            now,
+            from,
+            message,
+            vehicle,
+            self.params.params(),
+            self.mission.store(),
+            commander,
+            out,
+        );
+    }
+
+    /// Streams, paced parameter lists, protocol timeouts and queued
+    /// STATUSTEXTs due at `now`.
+    pub fn tick(&mut self, now: Duration, vehicle: &VehicleStatus, out: &mut Vec<Outgoing>) {
+        self.link.tick(
+            now,
+            vehicle,
+            self.params.params(),
+            self.mission.store(),
+            out,
+        );
+        self.params.tick(out);
+        self.mission.tick(now, out);
+    }
+
+    /// Queues a STATUSTEXT for every link (commander events, failsafes).
+    pub fn status_text(&mut self, severity: MavSeverity, text: &str) {
+        self.link.status_text(severity, text);
+    }
+
+    /// Sends the final COMMAND_ACK of a command the commander answered with
+    /// [`Outcome::InProgress`].
+    pub fn finish_command(
+        &mut self,
+        now: Duration,
+        command: MavCmd,
+        outcome: Outcome,
+        out: &mut Vec<Outgoing>,
+    ) {
+        self.link.finish_command(now, command, outcome, out);
+    }
+
+    /// When a ground station's HEARTBEAT last arrived on any link (for the
+    /// data-link-loss failsafe, NAV_DLL_ACT after COM_DL_LOSS_T).
+    pub fn gcs_last_heard(&self) -> Option<Duration> {
+        self.link.gcs_last_heard()
+    }
+
+    pub fn params(&self) -> &Params {
+        self.params.params()
+    }
+
+    pub fn missions(&self) -> &mission::MissionStore {
+        self.mission.store()
+    }
 }
 
 /// Helpers for the services' unit tests.
@@ -556,7 +662,9 @@ pub(crate) mod testing {
 
 #[cfg(test)]
 mod tests {
+    use super::testing::*;
     use super::*;
+    use mavlink::dialects::common::{HEARTBEAT_DATA, MavType, PARAM_REQUEST_READ_DATA};
 
     #[test]
     fn px4_custom_mode_encoding() {
@@ -626,5 +734,69 @@ mod tests {
             rates: [0.0; 3],
         };
         assert!((west.heading_deg() - 270.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn services_route_each_message_to_its_service() {
+        let mut services = Services::new(
+            Identity::default(),
+            &[StreamProfile::Normal, StreamProfile::Onboard],
+            Params::default(),
+        );
+        let vehicle = flying();
+        let mut commander = FakeCommander::accepting();
+        let mut out = Vec::new();
+        let read = MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: "SYS_AUTOSTART".into(),
+        });
+        services.handle(
+            Duration::ZERO,
+            API,
+            &read,
+            &vehicle,
+            &mut commander,
+            &mut out,
+        );
+        assert!(matches!(
+            out.as_slice(),
+            [Outgoing {
+                route: Route::Link(1),
+                message: MavMessage::PARAM_VALUE(_)
+            }]
+        ));
+
+        out.clear();
+        let gcs_heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            mavtype: MavType::MAV_TYPE_GCS,
+            ..HEARTBEAT_DATA::DEFAULT
+        });
+        services.handle(
+            Duration::from_secs(3),
+            GCS,
+            &gcs_heartbeat,
+            &vehicle,
+            &mut commander,
+            &mut out,
+        );
+        assert!(out.is_empty());
+        assert_eq!(services.gcs_last_heard(), Some(Duration::from_secs(3)));
+
+        services.status_text(MavSeverity::MAV_SEVERITY_INFO, "Landed");
+        services.tick(Duration::from_secs(3), &vehicle, &mut out);
+        let heartbeats = out
+            .iter()
+            .filter(|o| matches!(o.message, MavMessage::HEARTBEAT(_)))
+            .map(|o| o.route)
+            .collect::<Vec<_>>();
+        assert_eq!(heartbeats, [Route::Link(0), Route::Link(1)]);
+        assert!(
+            out.iter()
+                .any(|o| o.route == Route::All && matches!(o.message, MavMessage::STATUSTEXT(_)))
+        );
+        assert_eq!(services.missions().mission().items.len(), 0);
+        assert_eq!(services.params().int("SYS_AUTOSTART"), 2507);
     }
 }
