@@ -402,7 +402,8 @@ impl VehicleLink {
                 out.push(ack(from, MavCmd::MAV_CMD_DO_SET_MODE, result));
             }
             // A request (tc1 = 0) is answered with our time in tc1 and the
-            // sender's ts1 echoed (PX4 `timesync.cpp`); replies to others'
+            // sender's ts1 echoed (PX4 `mavlink_timesync.cpp`), addressed to the
+            // sender as the TIMESYNC extension fields ask; replies to others'
             // requests are not for us.
             MavMessage::TIMESYNC(m) if m.tc1 == 0 => {
                 out.push(Outgoing::to(
