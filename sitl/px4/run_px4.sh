@@ -253,7 +253,7 @@ trap cleanup EXIT
 trap 'exit 130' INT
 trap 'exit 143' TERM
 
-echo "run_px4.sh: starting dirigible: ${sim_cmd[*]} ${sim_args[*]} ${extra[*]+${extra[*]}} (log: $sim_log)" >&2
+echo "run_px4.sh: starting dirigible: ${sim_cmd[*]} ${sim_args[*]}${extra[*]+ ${extra[*]}} (log: $sim_log)" >&2
 "${sim_cmd[@]}" "${sim_args[@]}" ${extra[@]+"${extra[@]}"} 2>"$sim_log" &
 sim_pid=$!
 
@@ -284,7 +284,7 @@ if [ "$interactive" = yes ]; then
 	# A background command reads /dev/null unless told otherwise: hand the
 	# pxh> shell the terminal.
 	exec 3<&0
-	(cd "$rootfs" && exec env "${px4_env[@]}" "$px4_bin" "${px4_args[@]}") <&3 &
+	(cd "$rootfs" && exec env "${px4_env[@]}" "$px4_bin" "${px4_args[@]}") <&3 3<&- &
 else
 	(cd "$rootfs" && exec env "${px4_env[@]}" "$px4_bin" "${px4_args[@]}") </dev/null &
 fi
