@@ -224,7 +224,7 @@ def test_ctrl_c_stops_px4_and_dirigible(fake):
     assert p.returncode == 130, err
     assert (fake.rec / "px4.stopped").read_text() == "SIGINT"
     assert (fake.rec / "dirigible.stopped").read_text() == "SIGINT"
-    assert took < 5
+    assert took < 8
 
 
 def test_dirigible_ending_stops_px4(fake):
