@@ -5,6 +5,7 @@
 //! ([`model`]); flight code steps a small state with pure functions.
 
 pub mod autopilot;
+pub mod battery;
 pub mod cli;
 pub mod config;
 pub mod daemon;

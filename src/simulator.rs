@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 
+use crate::battery::{Battery, PowerReading};
 use crate::config::Scenario;
 use crate::environment::geodesy::{Geodetic, LocalFrame};
 use crate::environment::magnetic;
@@ -29,6 +30,8 @@ pub struct Simulator {
     pub time_us: u64,
     /// Sensor (lockstep) period, µs.
     pub period_us: u64,
+    /// The pack the thrusters draw from (None: unlimited power).
+    pub battery: Option<Battery>,
     /// Accelerations at the last sample (the state has not moved since
     /// until the next `advance`).
     accelerations: Option<kinematics::Accelerations>,
@@ -64,8 +67,21 @@ impl Simulator {
             local: LocalFrame::new(home),
             time_us: 0,
             period_us,
+            battery: None,
             accelerations: None,
         })
+    }
+
+    /// Powers the thrusters from `battery`: it drains with the thrust, and
+    /// an empty pack stops the motors.
+    pub fn with_battery(mut self, battery: Battery) -> Self {
+        self.battery = Some(battery);
+        self
+    }
+
+    /// The power module's reading after the last period.
+    pub fn power(&self) -> Option<PowerReading> {
+        self.battery.as_ref().map(Battery::reading)
     }
 
     /// Samples the sensors now.
@@ -91,8 +107,9 @@ impl Simulator {
         let mut inputs = Inputs {
             outputs: controls.outputs,
         };
+        let flat = self.battery.as_ref().is_some_and(Battery::is_empty);
         for thruster in &self.flight.model.reduced.airframe.thrusters {
-            if !controls.armed || self.failures.motor_failed(thruster.channel, t) {
+            if !controls.armed || flat || self.failures.motor_failed(thruster.channel, t) {
                 inputs.outputs[thruster.channel] = 0.0;
             }
         }
@@ -103,6 +120,10 @@ impl Simulator {
         for _ in 0..steps {
             let f = &mut self.flight;
             step(&f.model, &mut f.state, &inputs, &f.env, dt)?;
+            if let Some(b) = &mut self.battery {
+                let rho = f.env.air_density(f.state.position.z);
+                b.draw(b.power_w(&f.state.thrust, rho), dt);
+            }
         }
         self.time_us += self.period_us;
         self.accelerations = None;

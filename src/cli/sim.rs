@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use super::{Failure as CliFailure, with_progress};
-use crate::config::{self, Scenario, Source};
+use crate::battery::Battery;
+use crate::config::{self, LoadedModel, Scenario, Source};
 use crate::daemon::sim::{Px4Endpoint, SimOptions};
 use crate::daemon::{self, Recorder, Speed};
 use crate::failures::{Failure, Failures};
@@ -78,8 +79,9 @@ fn decimal_year_now() -> f64 {
     1970.0 + secs / (365.2425 * 86_400.0)
 }
 
-/// The simulator of `args`: model, scenario, home, failures.
-pub(crate) fn simulator(args: &RunArgs) -> Result<Simulator, CliFailure> {
+/// The simulator of `args` (model, scenario, home, failures, battery) and
+/// the model file it flies.
+pub(crate) fn simulator(args: &RunArgs) -> Result<(Simulator, LoadedModel), CliFailure> {
     let mut scenario = match &args.scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::parse(Source::new("(default scenario)", DEFAULT_SCENARIO))?,
@@ -106,18 +108,22 @@ pub(crate) fn simulator(args: &RunArgs) -> Result<Simulator, CliFailure> {
         .unwrap_or(crate::model::DEFAULT_HOME);
     let mut failures = scenario.file.failures.clone();
     failures.extend(args.failures.iter().cloned());
-    Simulator::new(
+    let mut sim = Simulator::new(
         reduced,
         scenario,
         home,
         decimal_year_now(),
         Failures(failures),
     )
-    .map_err(CliFailure::Input)
+    .map_err(CliFailure::Input)?;
+    if let Some(spec) = &loaded.file.battery {
+        sim = sim.with_battery(Battery::new(spec, &loaded.file.thrusters));
+    }
+    Ok((sim, loaded))
 }
 
 pub(crate) fn run(args: SimArgs) -> Result<(), CliFailure> {
-    let mut sim = simulator(&args.run)?;
+    let (mut sim, _) = simulator(&args.run)?;
     if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
         return Err(CliFailure::Input(
             "--peer-timeout must be a positive number of seconds".into(),

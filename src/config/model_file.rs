@@ -41,6 +41,57 @@ pub struct ModelFile {
     /// Where the sensors sit and how noisy they are; none for a hull-only model.
     #[serde(default)]
     pub sensors: Option<SensorsSpec>,
+    /// The battery the thrusters draw from; none: unlimited power.
+    #[serde(default)]
+    pub battery: Option<BatterySpec>,
+}
+
+/// A lithium-polymer pack and the electrical side of the thrusters.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BatterySpec {
+    pub capacity_mah: f64,
+    /// Cells in series.
+    pub cells: u32,
+    /// Open-circuit cell voltage full and empty (LiPo: 4.2 and 3.5 V).
+    #[serde(default = "BatterySpec::cell_full")]
+    pub cell_full_v: f64,
+    #[serde(default = "BatterySpec::cell_empty")]
+    pub cell_empty_v: f64,
+    /// Pack resistance (cells, wiring, connectors).
+    #[serde(default = "BatterySpec::resistance")]
+    pub internal_resistance_ohm: f64,
+    /// Flight controller, receiver, telemetry radio, GPS.
+    #[serde(default = "BatterySpec::avionics")]
+    pub avionics_power_w: f64,
+    /// Ideal (momentum-theory) power over electrical power: figure of merit
+    /// of the propeller times motor and ESC efficiency.
+    #[serde(default = "BatterySpec::efficiency")]
+    pub propulsive_efficiency: f64,
+    /// State of charge at start-up, 0 to 1.
+    #[serde(default = "BatterySpec::full")]
+    pub initial_charge: f64,
+}
+
+impl BatterySpec {
+    fn cell_full() -> f64 {
+        4.2
+    }
+    fn cell_empty() -> f64 {
+        3.5
+    }
+    fn resistance() -> f64 {
+        0.02
+    }
+    fn avionics() -> f64 {
+        3.0
+    }
+    fn efficiency() -> f64 {
+        0.45
+    }
+    fn full() -> f64 {
+        1.0
+    }
 }
 
 /// The sensor suite: each sensor on a part or fin (its patch carries it).
@@ -521,6 +572,10 @@ pub struct ThrusterSpec {
     pub torque_per_thrust_m: f64,
     #[serde(default)]
     pub tilt: Option<TiltSpec>,
+    /// Propeller diameter, for the power the thruster draws from the
+    /// battery (needed when the model has one).
+    #[serde(default)]
+    pub propeller_diameter_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -832,6 +887,34 @@ impl ModelFile {
                     return Err(src.error(&f("tilt.max_deg"), "must lie in (0, 180]"));
                 }
                 positive(&f("tilt.rate_deg_s"), tilt.rate_deg_s)?;
+            }
+            match (t.propeller_diameter_m, &self.battery) {
+                (Some(d), _) => positive(&f("propeller_diameter_m"), d)?,
+                (None, Some(_)) => {
+                    return Err(src.error(
+                        &f("propeller_diameter_m"),
+                        "is needed for the power drawn from [battery]",
+                    ));
+                }
+                (None, None) => {}
+            }
+        }
+        if let Some(b) = &self.battery {
+            positive("battery.capacity_mah", b.capacity_mah)?;
+            if b.cells == 0 {
+                return Err(src.error("battery.cells", "must be at least 1"));
+            }
+            positive("battery.cell_empty_v", b.cell_empty_v)?;
+            if !(b.cell_full_v.is_finite() && b.cell_full_v > b.cell_empty_v) {
+                return Err(src.error("battery.cell_full_v", "must exceed cell_empty_v"));
+            }
+            non_negative("battery.internal_resistance_ohm", b.internal_resistance_ohm)?;
+            non_negative("battery.avionics_power_w", b.avionics_power_w)?;
+            if !(b.propulsive_efficiency > 0.0 && b.propulsive_efficiency <= 1.0) {
+                return Err(src.error("battery.propulsive_efficiency", "must lie in (0, 1]"));
+            }
+            if !(0.0..=1.0).contains(&b.initial_charge) {
+                return Err(src.error("battery.initial_charge", "must lie in [0, 1]"));
             }
         }
         Ok(())

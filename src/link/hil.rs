@@ -4,9 +4,12 @@
 //! message's units (hPa, gauss, °C, degE7, mm, cm/s, cdeg, mG) here only.
 
 use mavlink::dialects::common::{
-    HIL_ACTUATOR_CONTROLS_DATA, HIL_GPS_DATA, HIL_SENSOR_DATA, HIL_STATE_QUATERNION_DATA,
-    HilSensorUpdatedFlags, MavModeFlag,
+    BATTERY_STATUS_DATA, HIL_ACTUATOR_CONTROLS_DATA, HIL_GPS_DATA, HIL_SENSOR_DATA,
+    HIL_STATE_QUATERNION_DATA, HilSensorUpdatedFlags, MavBatteryFunction, MavBatteryType,
+    MavModeFlag,
 };
+
+use crate::battery::PowerReading;
 
 use crate::environment::atmosphere::G0;
 use crate::environment::geodesy::LocalFrame;
@@ -160,6 +163,38 @@ pub fn hil_state_quaternion(
     }
 }
 
+/// The power module's reading as the autopilot's link carries it: a
+/// BATTERY_STATUS with only the pack voltage (voltages[0], mV) and current
+/// (cA) set; the autopilot derives the rest. PX4's simulator protocol has no
+/// power message (PX4 simulates its battery itself), so only `dirigible run`
+/// sends this.
+pub fn power_module(reading: &PowerReading) -> BATTERY_STATUS_DATA {
+    let mut voltages = [u16::MAX; 10];
+    voltages[0] = (reading.voltage_v * 1e3).round().clamp(0.0, 65534.0) as u16;
+    BATTERY_STATUS_DATA {
+        voltages,
+        current_battery: (reading.current_a * 100.0).round().clamp(-1.0, 32767.0) as i16,
+        current_consumed: -1,
+        energy_consumed: -1,
+        battery_remaining: -1,
+        temperature: i16::MAX,
+        battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+        mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+        ..BATTERY_STATUS_DATA::DEFAULT
+    }
+}
+
+/// Voltage (V) and current (A) of a power-module BATTERY_STATUS; None when
+/// either is unknown.
+pub fn power_reading(m: &BATTERY_STATUS_DATA) -> Option<(f32, f32)> {
+    (m.voltages[0] != u16::MAX && m.current_battery >= 0).then(|| {
+        (
+            f32::from(m.voltages[0]) * 1e-3,
+            f32::from(m.current_battery) * 1e-2,
+        )
+    })
+}
+
 /// Actuator controls as the airship takes them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Controls {
@@ -290,6 +325,23 @@ mod tests {
             s.fields_updated.bits(),
             ACCEL_BITS | GYRO_BITS | MAG_BITS | BARO_BITS
         );
+    }
+
+    #[test]
+    fn power_module_units() {
+        let m = power_module(&PowerReading {
+            voltage_v: 15.237,
+            current_a: 2.346,
+        });
+        assert_eq!((m.voltages[0], m.current_battery), (15237, 235));
+        assert_eq!(m.voltages[1], u16::MAX);
+        let (v, i) = power_reading(&m).unwrap();
+        assert!((v - 15.237).abs() < 1e-4 && (i - 2.35).abs() < 1e-4);
+        let unknown = BATTERY_STATUS_DATA {
+            current_battery: -1,
+            ..m
+        };
+        assert_eq!(power_reading(&unknown), None);
     }
 
     #[test]
