@@ -12,6 +12,11 @@
 //!   values that differ from the defaults are kept in.
 //! - [`mission`]: the mission protocol for missions, geofences and rally
 //!   points, and the [`mission::MissionStore`] guidance reads.
+//! - [`pilot`]: the flight part, one struct the daemon drives: the
+//!   [`commander`] (arming, modes, failsafes), [`guidance`] (missions,
+//!   holds, returns, landings), [`control`] (speed, height and heading
+//!   loops) through the thrust-vector [`allocation`], with the gyro
+//!   [`filter`] and the [`fence`] checks.
 //!
 //! The services are clock-free state machines: the caller passes the
 //! simulated time since boot and each decoded message with its [`Sender`],
@@ -19,9 +24,16 @@
 //! wall clock, so the lockstep loop stays in charge of time and every
 //! exchange is reproducible in a unit test.
 
+pub mod allocation;
+pub mod commander;
+pub mod control;
 pub mod estimator;
+pub mod fence;
+pub mod filter;
+pub mod guidance;
 pub mod mission;
 pub mod params;
+pub mod pilot;
 pub mod vehicle_link;
 
 use std::time::Duration;

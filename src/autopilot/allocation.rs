@@ -1,0 +1,352 @@
+//! Control allocation: the forces and the yaw moment the controllers ask for,
+//! turned into thruster and tilt-servo outputs from the airframe's actuator
+//! geometry alone (what PX4 knows of its airframe through the CA_* parameters:
+//! rotor positions, axes and thrusts, servo ranges), never from the state.
+//!
+//! The main thrusters share one tilt servo, so together they make a thrust
+//! vector in the body's x–z plane: a desired forward force F_x and upward
+//! force F_up give the tilt angle atan2(F_up, F_x) and the magnitude
+//! |(F_x, F_up)|. Reversible motors reach every direction with a tilt range
+//! of at least ±90°: a direction beyond the range is made by the opposite
+//! tilt and negative thrust. The servo is slow next to the motors (the
+//! skyship's turns 20°/s), so the magnitude is the desired force projected on
+//! the direction the servo has reached so far, tracked here at the servo's
+//! rate limit, rather than the magnitude at the commanded tilt: a thrust
+//! vector pointing the wrong way while the servo swings would push the ship
+//! off its altitude.
+//!
+//! The yaw moment is shared between the lateral thrusters and differential
+//! main thrust by the least-squares (pseudo-inverse) split over outputs
+//! normalised to each actuator's full thrust, as PX4's control allocator
+//! does (`ControlAllocationPseudoInverse`); the differential part's arm
+//! shrinks with the cosine of the tilt, so in a hover with the thrust
+//! turned upwards the tail thruster does it alone. What one side cannot give
+//! (saturation) is passed to the other.
+
+use nalgebra::{Rotation3, Unit, Vector3};
+
+use crate::model::airframe::Airframe;
+
+/// A thruster that tilts with the servo.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Main {
+    channel: usize,
+    /// From the CG, body axes.
+    position: Vector3<f64>,
+    /// Direction at zero tilt, unit.
+    direction: Vector3<f64>,
+    axis: Unit<Vector3<f64>>,
+    max_thrust: f64,
+    reversible: bool,
+}
+
+/// A fixed thruster used for yaw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Lateral {
+    channel: usize,
+    /// Yaw moment per newton of thrust, m.
+    arm: f64,
+    max_thrust: f64,
+    reversible: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Servo {
+    channel: usize,
+    max_rad: f64,
+    rate_rad_s: f64,
+}
+
+/// What the controllers want, body axes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Demand {
+    /// Forward force, N.
+    pub force_x: f64,
+    /// Upward force (−z), N.
+    pub force_up: f64,
+    /// Moment about body z (nose right positive), N·m.
+    pub yaw_moment: f64,
+}
+
+/// The outputs, and what they will give once the actuators get there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation {
+    /// Per channel, in [−1, 1].
+    pub controls: [f32; 16],
+    /// Main thrust as a fraction of all main thrust, 0 to 1.
+    pub thrust_fraction: f64,
+    /// The yaw moment the outputs make, N·m (less than asked if saturated).
+    pub yaw_moment: f64,
+    /// Whether the upward or forward force was cut by the thrust limit.
+    pub force_saturated: bool,
+}
+
+/// The airframe's actuators and the tracked servo angle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Allocator {
+    mains: Vec<Main>,
+    laterals: Vec<Lateral>,
+    servo: Option<Servo>,
+    /// Where the servo is believed to be, rad.
+    tilt: f64,
+    /// Tilt commanded last, rad; and whether the thrust was reversed.
+    target: f64,
+    reversed: bool,
+}
+
+/// Hysteresis on reversing the thrust when the wanted direction is just
+/// beyond the tilt range, so the servo does not swing across the whole range
+/// each time the direction wanders over the edge.
+const REVERSE_HYSTERESIS_RAD: f64 = 0.17;
+
+/// Below this fraction of full thrust the direction of the demand is noise;
+/// the tilt stays where it is.
+const DIRECTION_DEADBAND: f64 = 0.01;
+
+impl Allocator {
+    /// Thrusters on a tilt servo are the main group (the first servo's);
+    /// fixed thrusters with a yaw arm are the laterals. Fixed thrusters
+    /// along x with no servo at all count as mains at zero tilt.
+    pub fn new(airframe: &Airframe) -> Self {
+        let servo = airframe.tilt_servos.first().map(|s| Servo {
+            channel: s.channel,
+            max_rad: s.max_rad.abs(),
+            rate_rad_s: s.rate_rad_s.abs(),
+        });
+        let mut mains = Vec::new();
+        let mut laterals = Vec::new();
+        for t in &airframe.thrusters {
+            let on_servo = matches!(t.tilt, Some((0, _)));
+            let along_x = t.direction.x.abs() > 0.7;
+            if on_servo || (servo.is_none() && along_x) {
+                let axis = t.tilt.map_or(Vector3::y(), |(_, a)| a);
+                mains.push(Main {
+                    channel: t.channel,
+                    position: t.point.position,
+                    direction: t.direction,
+                    axis: Unit::new_normalize(axis),
+                    max_thrust: t.max_thrust,
+                    reversible: t.reversible,
+                });
+            } else if t.tilt.is_none() {
+                let arm = t.point.position.cross(&t.direction).z;
+                if arm.abs() > 1e-3 {
+                    laterals.push(Lateral {
+                        channel: t.channel,
+                        arm,
+                        max_thrust: t.max_thrust,
+                        reversible: t.reversible,
+                    });
+                }
+            }
+        }
+        Allocator {
+            mains,
+            laterals,
+            servo,
+            tilt: 0.0,
+            target: 0.0,
+            reversed: false,
+        }
+    }
+
+    /// Sum of the main thrusters' full thrust, N.
+    pub fn main_thrust(&self) -> f64 {
+        self.mains.iter().map(|m| m.max_thrust).sum()
+    }
+
+    /// The largest yaw moment at a tilt, N·m: lateral thrusters plus full
+    /// differential main thrust.
+    pub fn yaw_authority(&self, tilt: f64) -> f64 {
+        let lateral: f64 = self
+            .laterals
+            .iter()
+            .map(|l| l.arm.abs() * l.max_thrust)
+            .sum();
+        let differential: f64 = self
+            .mains
+            .iter()
+            .map(|m| yaw_arm(m, tilt).abs() * m.max_thrust)
+            .sum();
+        lateral + differential
+    }
+
+    /// The tilt the servo is believed to be at, rad.
+    pub fn tilt(&self) -> f64 {
+        self.tilt
+    }
+
+    /// Largest tilt the controllers may use: the servo's range, cut to
+    /// `limit_rad` (AS_TILT_MAX).
+    fn tilt_limit(&self, limit_rad: f64) -> f64 {
+        self.servo
+            .map_or(0.0, |s| s.max_rad.min(limit_rad.max(0.0)))
+    }
+
+    /// Outputs for `demand` after `dt` seconds; `thrust_max` (AS_THR_MAX)
+    /// scales every main thruster's limit.
+    pub fn allocate(
+        &mut self,
+        demand: &Demand,
+        tilt_limit_rad: f64,
+        thrust_max: f64,
+        dt: f64,
+    ) -> Allocation {
+        let mut controls = [0.0f32; 16];
+        let limit = self.tilt_limit(tilt_limit_rad);
+        let reversible = self.mains.iter().all(|m| m.reversible);
+        let total = self.main_thrust() * thrust_max.clamp(0.0, 1.0);
+        let (fx, fup) = (finite(demand.force_x), finite(demand.force_up));
+        let magnitude = fx.hypot(fup);
+
+        // Tilt target and thrust sign.
+        if magnitude > DIRECTION_DEADBAND * total.max(1e-9) && self.servo.is_some() {
+            let angle = fup.atan2(fx);
+            let beyond = angle.abs() - limit;
+            let reverse =
+                reversible && (beyond > REVERSE_HYSTERESIS_RAD || (self.reversed && beyond > 0.0));
+            self.reversed = reverse;
+            self.target = if reverse {
+                angle - std::f64::consts::PI.copysign(angle)
+            } else {
+                angle.clamp(-limit, limit)
+            };
+        }
+        if let Some(servo) = self.servo {
+            let step = servo.rate_rad_s * dt.max(0.0);
+            self.tilt += (self.target - self.tilt).clamp(-step, step);
+            controls[servo.channel] = (self.target / servo.max_rad).clamp(-1.0, 1.0) as f32;
+        }
+
+        // Common thrust: the demand along the direction the servo has reached.
+        let along = fx * self.tilt.cos() + fup * self.tilt.sin();
+        let lo = if reversible { -total } else { 0.0 };
+        let common = along.clamp(lo, total);
+        let force_saturated =
+            (along - common).abs() > 1e-9 || (magnitude > 1e-9 && along < 0.0 && !reversible);
+
+        // Yaw: pseudo-inverse split over normalised outputs.
+        let arms: f64 = self
+            .mains
+            .iter()
+            .map(|m| yaw_arm(m, self.tilt).powi(2))
+            .sum();
+        let b_main2: f64 = self
+            .mains
+            .iter()
+            .map(|m| (yaw_arm(m, self.tilt) * m.max_thrust).powi(2))
+            .sum();
+        let b_lat2: f64 = self
+            .laterals
+            .iter()
+            .map(|l| (l.arm * l.max_thrust).powi(2))
+            .sum();
+        let wanted = finite(demand.yaw_moment);
+        let share_main = if b_main2 + b_lat2 > 0.0 {
+            b_main2 / (b_main2 + b_lat2)
+        } else {
+            0.0
+        };
+        // Lateral first at its share, then the differential takes the rest
+        // (the laterals' saturation included), scaled down if a motor would
+        // saturate so that the common thrust, the altitude, keeps priority;
+        // what the differential cannot give goes back to the laterals.
+        let lateral_share = wanted * (1.0 - share_main);
+        let mut lateral_moment = self.lateral_outputs(lateral_share, &mut controls);
+        let n = self.mains.len().max(1) as f64;
+        let base = common / n;
+        let mut main_moment = 0.0;
+        if arms > 1e-12 {
+            let wanted_main = wanted - lateral_moment;
+            let mut scale: f64 = 1.0;
+            for m in &self.mains {
+                // Least-norm differential: δᵢ = M kᵢ / Σk².
+                let delta = wanted_main * yaw_arm(m, self.tilt) / arms;
+                let (lo_i, hi_i) = motor_range(m, thrust_max);
+                if delta.abs() > 1e-12 {
+                    let room = if base + delta > hi_i {
+                        (hi_i - base) / delta
+                    } else if base + delta < lo_i {
+                        (lo_i - base) / delta
+                    } else {
+                        1.0
+                    };
+                    scale = scale.min(room.max(0.0));
+                }
+            }
+            main_moment = wanted_main * scale;
+        }
+        let left = wanted - lateral_moment - main_moment;
+        if left.abs() > 1e-9 && !self.laterals.is_empty() {
+            lateral_moment = self.lateral_outputs(lateral_share + left, &mut controls);
+        }
+        let made = lateral_moment + main_moment;
+        for m in &self.mains {
+            let delta = if arms > 1e-12 {
+                main_moment * yaw_arm(m, self.tilt) / arms
+            } else {
+                0.0
+            };
+            let (lo_i, hi_i) = motor_range(m, thrust_max);
+            let thrust = (base + delta).clamp(lo_i, hi_i);
+            controls[m.channel] = (thrust / m.max_thrust).clamp(-1.0, 1.0) as f32;
+        }
+        Allocation {
+            controls,
+            thrust_fraction: if total > 0.0 {
+                (common.abs() / self.main_thrust()).min(1.0)
+            } else {
+                0.0
+            },
+            yaw_moment: made,
+            force_saturated,
+        }
+    }
+
+    /// Sets the lateral outputs for `moment`, shared in proportion to each
+    /// thruster's authority; returns the moment they make.
+    fn lateral_outputs(&self, moment: f64, controls: &mut [f32; 16]) -> f64 {
+        let authority: f64 = self
+            .laterals
+            .iter()
+            .map(|l| (l.arm * l.max_thrust).powi(2))
+            .sum();
+        if authority <= 0.0 {
+            return 0.0;
+        }
+        let mut made = 0.0;
+        for l in &self.laterals {
+            let lo = if l.reversible { -1.0 } else { 0.0 };
+            // Least-norm over outputs normalised to full thrust.
+            let u = (moment * l.arm * l.max_thrust / authority).clamp(lo, 1.0);
+            controls[l.channel] = u as f32;
+            made += u * l.max_thrust * l.arm;
+        }
+        made
+    }
+
+    /// All outputs off, the servo left where it is.
+    pub fn idle(&self) -> [f32; 16] {
+        let mut controls = [0.0f32; 16];
+        if let Some(servo) = self.servo {
+            controls[servo.channel] = (self.target / servo.max_rad).clamp(-1.0, 1.0) as f32;
+        }
+        controls
+    }
+}
+
+/// Yaw moment per newton of a main thruster at a tilt, m.
+fn yaw_arm(m: &Main, tilt: f64) -> f64 {
+    let d = Rotation3::from_axis_angle(&m.axis, tilt) * m.direction;
+    m.position.cross(&d).z
+}
+
+fn motor_range(m: &Main, thrust_max: f64) -> (f64, f64) {
+    let hi = m.max_thrust * thrust_max.clamp(0.0, 1.0);
+    (if m.reversible { -hi } else { 0.0 }, hi)
+}
+
+/// NaN and infinities (a bad gain, a diverged estimate) ask for nothing.
+fn finite(x: f64) -> f64 {
+    if x.is_finite() { x } else { 0.0 }
+}

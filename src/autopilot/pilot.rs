@@ -1,0 +1,624 @@
+//! The flight part of the embedded autopilot behind one pure struct:
+//! estimator, commander, guidance and controllers, fed with the simulator's
+//! HIL messages and the power module's reading, clocked by the time since
+//! boot the daemon passes in. No sockets, clock or files.
+//!
+//! Per 4 ms the daemon calls [`Pilot::sensor`] (and [`Pilot::gps`] when a
+//! fix comes), [`Pilot::power`], then [`Pilot::update`], which returns the
+//! HIL_ACTUATOR_CONTROLS PX4 would send; between periods the services hand
+//! commands to the [`Commander`] implementation and read [`Pilot::status`].
+
+use std::time::Duration;
+
+use mavlink::dialects::common::{
+    GpsFixType, HIL_ACTUATOR_CONTROLS_DATA, HIL_GPS_DATA, HIL_SENSOR_DATA,
+    HilActuatorControlsFlags, HilSensorUpdatedFlags, MavModeFlag, MavSeverity,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::commander::{
+    Action, BatteryLevel, CommanderState, Situation, Transition, link_lost, prearm_failure,
+};
+use super::control::{Controller, Gains, Navigation, Vertical};
+use super::estimator::{Estimate, Estimator, EstimatorConfig};
+use super::guidance::{Context, Event, Guidance, Hold, Return, Task};
+use super::params::Params;
+use super::{
+    Commander, GeoPoint, GlobalPosition, GpsStatus, Health, Home, LandedState, LocalPosition,
+    Outcome, Outgoing, Px4Mode, Request, Sensor, Services, VehicleStatus, fence, mission,
+};
+use crate::environment::atmosphere::R_AIR;
+use crate::environment::geodesy::{Geodetic, LocalFrame};
+use crate::link::hil::DIFF_PRESSURE_BITS;
+use crate::model::airframe::Airframe;
+
+/// The IMU rate of the simulator protocol (PX4 `IMU_INTEG_RATE` 250).
+const IMU_HZ: f64 = 250.0;
+/// A sensor group counts as working this long after its last sample.
+const SENSOR_FRESH: Duration = Duration::from_secs(1);
+/// Longest control period used for integration (a stalled caller).
+const MAX_DT: f64 = 0.1;
+
+pub struct Pilot {
+    estimator: Estimator,
+    estimate: Estimate,
+    commander: CommanderState,
+    guidance: Guidance,
+    controller: Controller,
+    /// The services' parameters as last seen (requests arrive without them).
+    params: Params,
+    configured_home: GeoPoint,
+    frame: Option<(Geodetic, LocalFrame)>,
+    status: VehicleStatus,
+    events: Vec<Event>,
+    last_update: Option<Duration>,
+    power: Option<(f32, f32)>,
+    gyro_bias_z: f64,
+    last_imu_us: Option<u64>,
+    last_pitot_us: Option<u64>,
+    last_gps_us: Option<u64>,
+    plan_items: usize,
+    battery_level: BatteryLevel,
+    fence_breach: Option<fence::Breach>,
+    /// The last actuator controls sent.
+    controls: [f32; 16],
+}
+
+impl Pilot {
+    /// `airframe`: the model's actuator and hull geometry (what PX4 knows of
+    /// its airframe through its CA_* parameters), never its state. `home`:
+    /// the configured home, used until GPS gives one.
+    pub fn new(airframe: &Airframe, params: &Params, home: GeoPoint) -> Self {
+        let estimator = Estimator::new(EstimatorConfig::default());
+        let estimate = estimator.estimate();
+        let cutoff = f64::from(params.float("IMU_GYRO_CUTOFF"));
+        Pilot {
+            estimator,
+            estimate,
+            commander: CommanderState::new(),
+            guidance: Guidance::new(),
+            controller: Controller::new(airframe, home.alt_msl_m, IMU_HZ, cutoff),
+            params: params.clone(),
+            configured_home: home,
+            frame: None,
+            status: VehicleStatus::default(),
+            events: Vec::with_capacity(16),
+            last_update: None,
+            power: None,
+            gyro_bias_z: 0.0,
+            last_imu_us: None,
+            last_pitot_us: None,
+            last_gps_us: None,
+            plan_items: 0,
+            battery_level: BatteryLevel::Ok,
+            fence_breach: None,
+            controls: [0.0; 16],
+        }
+    }
+
+    /// A HIL_SENSOR (every 4 ms).
+    pub fn sensor(&mut self, m: &HIL_SENSOR_DATA) {
+        self.estimator.update_sensor(m);
+        let bits = m.fields_updated.bits();
+        if bits & 0x38 == 0x38 && m.zgyro.is_finite() {
+            self.last_imu_us = Some(m.time_usec);
+            let cutoff = f64::from(self.params.float("IMU_GYRO_CUTOFF"));
+            self.controller
+                .gyro(f64::from(m.zgyro) - self.gyro_bias_z, cutoff);
+        }
+        if m.fields_updated
+            .contains(HilSensorUpdatedFlags::from_bits_truncate(
+                DIFF_PRESSURE_BITS,
+            ))
+            && m.diff_pressure.is_finite()
+        {
+            self.last_pitot_us = Some(m.time_usec);
+            let p = f64::from(m.abs_pressure) * 100.0;
+            let t = f64::from(m.temperature) + 273.15;
+            let rho = if p > 0.0 && t > 0.0 {
+                p / (R_AIR * t)
+            } else {
+                1.225
+            };
+            let dp = f64::from(m.diff_pressure) * 100.0;
+            self.status.airspeed_mps = (2.0 * dp.max(0.0) / rho).sqrt() as f32;
+        }
+    }
+
+    /// A HIL_GPS (10 Hz).
+    pub fn gps(&mut self, m: &HIL_GPS_DATA) {
+        self.estimator.update_gps(m);
+        self.last_gps_us = Some(m.time_usec);
+        let cm = |v: u16| {
+            if v == u16::MAX {
+                f32::NAN
+            } else {
+                f32::from(v) / 100.0
+            }
+        };
+        self.status.gps = GpsStatus {
+            fix_type: fix_type(m.fix_type),
+            satellites: m.satellites_visible,
+            eph_m: cm(m.eph),
+            epv_m: cm(m.epv),
+            lat_deg: f64::from(m.lat) * 1e-7,
+            lon_deg: f64::from(m.lon) * 1e-7,
+            alt_msl_m: f64::from(m.alt) * 1e-3,
+            speed_mps: if m.vel == u16::MAX {
+                0.0
+            } else {
+                f32::from(m.vel) / 100.0
+            },
+            course_deg: (m.cog != u16::MAX).then(|| f32::from(m.cog) / 100.0),
+        };
+    }
+
+    /// The power module's reading; integrated over each control period.
+    pub fn power(&mut self, voltage_v: f32, current_a: f32) {
+        self.power =
+            (voltage_v.is_finite() && current_a.is_finite()).then_some((voltage_v, current_a));
+    }
+
+    pub fn status(&self) -> &VehicleStatus {
+        &self.status
+    }
+
+    /// The estimator's latest output.
+    pub fn estimate(&self) -> &Estimate {
+        &self.estimate
+    }
+
+    pub fn guidance(&self) -> &Guidance {
+        &self.guidance
+    }
+
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// One control period after the sensor message of `now`.
+    pub fn update(
+        &mut self,
+        now: Duration,
+        services: &mut Services,
+        out: &mut Vec<Outgoing>,
+    ) -> HIL_ACTUATOR_CONTROLS_DATA {
+        let dt = self
+            .last_update
+            .map_or(0.0, |t| now.saturating_sub(t).as_secs_f64())
+            .min(MAX_DT);
+        self.last_update = Some(now);
+        if self.params.revision() != services.params().revision()
+            || self.params != *services.params()
+        {
+            self.params.clone_from(services.params());
+        }
+        self.plan_items = services.missions().mission().items.len();
+        self.estimate = self.estimator.estimate();
+        self.gyro_bias_z = finite(self.estimate.gyro_bias.z);
+        self.update_frame();
+        self.update_battery(dt);
+
+        let controls = match self.frame {
+            Some((_, frame)) => self.fly(now, dt, &frame, services, out),
+            None => {
+                // No position yet: nothing can be flown.
+                if self.commander.armed && self.commander.landed == LandedState::OnGround {
+                    self.commander
+                        .auto_disarm(now, self.params.float("COM_DISARM_LAND"));
+                }
+                self.controller.idle()
+            }
+        };
+        for (severity, text) in self.commander.drain_texts() {
+            services.status_text(severity, &text);
+        }
+        self.controls = if self.commander.armed {
+            controls
+        } else {
+            [0.0; 16]
+        };
+        self.fill_status(services);
+        let mut mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if self.commander.armed {
+            mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        HIL_ACTUATOR_CONTROLS_DATA {
+            time_usec: now.as_micros() as u64,
+            flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+            controls: self.controls,
+            mode,
+        }
+    }
+
+    /// The local frame of the estimator's origin, and home at the first fix.
+    fn update_frame(&mut self) {
+        let Some(origin) = self.estimate.origin else {
+            return;
+        };
+        if self.frame.map(|f| f.0) != Some(origin) {
+            self.frame = Some((origin, LocalFrame::new(origin)));
+        }
+        if self.status.home.is_none() && self.estimate.health.position_ok {
+            self.set_home(None);
+        }
+    }
+
+    /// Home at `position`, or here.
+    fn set_home(&mut self, position: Option<GeoPoint>) {
+        let Some((_, frame)) = self.frame else { return };
+        let position = position.or_else(|| {
+            self.estimate.global.map(|g| GeoPoint {
+                lat_deg: g.lat_deg,
+                lon_deg: g.lon_deg,
+                alt_msl_m: g.alt_msl_m,
+            })
+        });
+        let Some(p) = position else { return };
+        let local =
+            frame.geodetic_to_ned(&Geodetic::from_degrees(p.lat_deg, p.lon_deg, p.alt_msl_m));
+        self.status.home = Some(Home {
+            position: p,
+            local_ned: [local.x as f32, local.y as f32, local.z as f32],
+        });
+    }
+
+    fn update_battery(&mut self, dt: f64) {
+        let Some((v, a)) = self.power else { return };
+        let b = &mut self.status.battery;
+        b.voltage_v = v;
+        b.current_a = Some(a);
+        b.consumed_mah += (f64::from(a) * dt / 3.6) as f32;
+        b.energy_consumed_j += (f64::from(v * a) * dt) as f32;
+        let capacity = self.params.float("BAT1_CAPACITY");
+        b.remaining = Some((1.0 - b.consumed_mah / capacity).clamp(0.0, 1.0));
+    }
+
+    fn situation(&self) -> Situation {
+        Situation {
+            estimator_healthy: self.estimate.health.healthy,
+            gps_ok: self.estimate.health.gps_ok,
+            battery: self.status.battery.remaining,
+            battery_low_thr: self.params.float("BAT_LOW_THR"),
+            home_known: self.status.home.is_some(),
+            mission_items: self.plan_items,
+            takeoff_alt_msl: self
+                .status
+                .home
+                .map(|h| h.position.alt_msl_m)
+                .or(self.estimate.global.map(|g| g.alt_msl_m))
+                .map(|ground| ground + f64::from(self.params.float("MIS_TAKEOFF_ALT"))),
+        }
+    }
+
+    fn navigation(&self) -> Navigation {
+        let e = &self.estimate;
+        Navigation {
+            attitude: if e.attitude.coords.iter().all(|c| c.is_finite()) {
+                e.attitude
+            } else {
+                UnitQuaternion::identity()
+            },
+            position: finite3(e.position_ned),
+            velocity: finite3(e.velocity_ned),
+            wind_ne: e.wind_ned.map(|w| finite3(w).xy()),
+            yaw_rate: self.controller.yaw_rate(),
+        }
+    }
+
+    /// Commander, guidance and control with a local frame.
+    fn fly(
+        &mut self,
+        now: Duration,
+        dt: f64,
+        frame: &LocalFrame,
+        services: &mut Services,
+        out: &mut Vec<Outgoing>,
+    ) -> [f32; 16] {
+        let nav = self.navigation();
+        let home_local = self.status.home.map_or_else(
+            || {
+                let h = self.configured_home;
+                frame.geodetic_to_ned(&Geodetic::from_degrees(h.lat_deg, h.lon_deg, h.alt_msl_m))
+            },
+            |h| {
+                Vector3::new(
+                    f64::from(h.local_ned[0]),
+                    f64::from(h.local_ned[1]),
+                    f64::from(h.local_ned[2]),
+                )
+            },
+        );
+        let home_alt = self
+            .status
+            .home
+            .map_or(self.configured_home.alt_msl_m, |h| h.position.alt_msl_m);
+        let height = home_local.z - nav.position.z;
+        let gains = Gains::from_params(&self.params);
+        let plant = *self.controller.plant();
+        let brake_accel = 0.25 * self.controller.allocator().main_thrust() / plant.mass_x;
+        let situation = self.situation();
+
+        self.failsafes(now, &nav, &home_local, frame, services, &situation);
+
+        let plan = services.missions().mission();
+        let ctx = Context {
+            now,
+            nav: &nav,
+            frame,
+            home: home_local,
+            home_alt_msl: home_alt,
+            params: &self.params,
+            plan,
+            brake_accel,
+            yaw_rate_max: gains.yaw_rate_max,
+        };
+        if let Some((kind, speed)) = self.commander.take_speed() {
+            self.guidance.change_speed(kind, speed);
+        }
+        if let Some(seq) = self.commander.take_mission_current() {
+            self.guidance.set_current(plan, seq);
+        }
+        if let Some(t) = self.commander.take_transition() {
+            match t {
+                Transition::Hold(target) => {
+                    let hold = target.map(|r| Hold {
+                        from: nav.position.xy(),
+                        target: ctx.local(&r.target),
+                        yaw: r
+                            .yaw_deg
+                            .filter(|y| y.is_finite())
+                            .map(|y| f64::from(y).to_radians()),
+                        speed: r
+                            .speed_mps
+                            .filter(|s| s.is_finite() && *s > 0.0)
+                            .map(f64::from),
+                    });
+                    self.guidance.hold(&ctx, hold);
+                }
+                Transition::Takeoff { alt_msl_m } => self.guidance.takeoff(&ctx, alt_msl_m),
+                Transition::Mission(first) => self.guidance.mission_start(&ctx, first),
+                Transition::Rtl => self.guidance.rtl(&ctx),
+                Transition::Land => self.guidance.land(&ctx),
+                Transition::Idle => self.guidance.idle(),
+            }
+        }
+        if !self.commander.armed {
+            self.guidance.idle();
+        } else if *self.guidance.task() == Task::Idle {
+            // Armed with nothing to do: hold (on the ground, that keeps the
+            // motors idle until a takeoff).
+            self.guidance.hold(&ctx, None);
+        }
+
+        self.events.clear();
+        let setpoint = self.guidance.update(&ctx, &mut self.events);
+        let mut home_request = self.commander.take_home();
+        for e in self.events.drain(..) {
+            match e {
+                Event::Reached(seq) => out.push(Outgoing::all(mission::reached(seq))),
+                Event::TakeoffDone => {
+                    if self.commander.mode == Px4Mode::TAKEOFF {
+                        // PX4 loiters once a takeoff is done.
+                        self.commander.mode = Px4Mode::HOLD;
+                        self.commander
+                            .say(MavSeverity::MAV_SEVERITY_INFO, "Takeoff complete");
+                        self.guidance.hold(&ctx, None);
+                    }
+                }
+                Event::Landed => self.commander.touched_down(now),
+                Event::SetHome(p) => home_request = Some(p),
+            }
+        }
+
+        // Whether the setpoint takes the ship off the ground: a height more
+        // than a metre above home or a climb. On the ground otherwise, the
+        // motors idle (PX4 idles them landed until it disarms).
+        let task = *self.guidance.task();
+        let wants_up = setpoint.is_some_and(|sp| match sp.vertical {
+            Vertical::Down(d) => home_local.z - d > 1.0,
+            Vertical::Climb(c) => c > 0.0,
+        });
+        let landing = matches!(task, Task::Land(_) | Task::Return(Return::Land(_)));
+        self.commander.update_landed(height, wants_up, landing);
+        self.commander
+            .auto_disarm(now, self.params.float("COM_DISARM_LAND"));
+        if self.commander.armed && self.status.home.is_none() {
+            self.set_home(None);
+        }
+        if let Some(p) = home_request {
+            self.set_home(p);
+        }
+
+        let on_ground = self.commander.landed == LandedState::OnGround;
+        match setpoint {
+            Some(sp) if self.commander.armed && (wants_up || !on_ground) => {
+                let o = self.controller.update(&sp, &nav, &gains, dt);
+                self.status.throttle_pct = (100.0 * o.allocation.thrust_fraction) as f32;
+                o.allocation.controls
+            }
+            _ => {
+                self.status.throttle_pct = 0.0;
+                self.controller.idle()
+            }
+        }
+    }
+
+    /// Link loss, battery and geofence: each acts once as it begins.
+    fn failsafes(
+        &mut self,
+        now: Duration,
+        nav: &Navigation,
+        home: &Vector3<f64>,
+        frame: &LocalFrame,
+        services: &Services,
+        s: &Situation,
+    ) {
+        let p = &self.params;
+        let c = &mut self.commander;
+        let lost = link_lost(
+            services.gcs_last_heard(),
+            now,
+            f64::from(p.int("COM_DL_LOSS_T")),
+        );
+        if lost && !c.failsafes.link_lost {
+            c.failsafe(
+                Action::of_link_loss(p.int("NAV_DLL_ACT")),
+                "no connection to the ground station",
+                s,
+            );
+        } else if !lost && c.failsafes.link_lost {
+            c.say(
+                MavSeverity::MAV_SEVERITY_INFO,
+                "Ground station connection regained",
+            );
+        }
+        c.failsafes.link_lost = lost;
+
+        if let Some(r) = self.status.battery.remaining {
+            let level = BatteryLevel::of(
+                r,
+                p.float("BAT_LOW_THR"),
+                p.float("BAT_CRIT_THR"),
+                p.float("BAT_EMERGEN_THR"),
+            );
+            if level > self.battery_level {
+                let what = match level {
+                    BatteryLevel::Low => "low battery level",
+                    BatteryLevel::Critical => "critical battery level",
+                    _ => "emergency battery level",
+                };
+                c.failsafe(Action::of_battery(p.int("COM_LOW_BAT_ACT"), level), what, s);
+            }
+            self.battery_level = level;
+            c.failsafes.battery = level;
+        }
+
+        let breach = if c.armed && c.landed != LandedState::OnGround {
+            fence::check(
+                &nav.position,
+                home,
+                f64::from(p.float("GF_MAX_HOR_DIST")),
+                f64::from(p.float("GF_MAX_VER_DIST")),
+                services.missions().fence(),
+                frame,
+            )
+        } else {
+            None
+        };
+        if let Some(b) = breach
+            && self.fence_breach.is_none()
+        {
+            c.failsafe(Action::of_fence(p.int("GF_ACTION")), b.describe(), s);
+        }
+        self.fence_breach = breach;
+        c.failsafes.fence = breach.is_some();
+    }
+
+    fn fill_status(&mut self, services: &Services) {
+        let e = &self.estimate;
+        let st = &mut self.status;
+        st.armed = self.commander.armed;
+        st.mode = self.commander.mode;
+        st.landed = self.commander.landed;
+        st.failsafe = self.commander.failsafes.any();
+        st.attitude.quaternion = {
+            let q = e.attitude;
+            [q.w as f32, q.i as f32, q.j as f32, q.k as f32]
+        };
+        st.attitude.rates = [
+            e.rates_body.x as f32,
+            e.rates_body.y as f32,
+            e.rates_body.z as f32,
+        ];
+        let velocity = [
+            e.velocity_ned.x as f32,
+            e.velocity_ned.y as f32,
+            e.velocity_ned.z as f32,
+        ];
+        let home_alt = st
+            .home
+            .map_or(self.configured_home.alt_msl_m, |h| h.position.alt_msl_m);
+        st.global = e
+            .global
+            .filter(|_| e.health.position_ok)
+            .map(|g| GlobalPosition {
+                lat_deg: g.lat_deg,
+                lon_deg: g.lon_deg,
+                alt_msl_m: g.alt_msl_m,
+                alt_rel_m: g.alt_msl_m - home_alt,
+                velocity_ned: velocity,
+            });
+        st.local = (e.aligned && e.origin.is_some()).then(|| LocalPosition {
+            position_ned: [
+                e.position_ned.x as f32,
+                e.position_ned.y as f32,
+                e.position_ned.z as f32,
+            ],
+            velocity_ned: velocity,
+        });
+        let now_us = e.time_us;
+        let fresh = |t: Option<u64>| {
+            t.is_some_and(|t| now_us.saturating_sub(t) <= SENSOR_FRESH.as_micros() as u64)
+        };
+        let sensor = |present: bool, healthy: bool| Sensor {
+            present,
+            enabled: present,
+            healthy: present && healthy,
+        };
+        let h = &e.health;
+        let imu = fresh(self.last_imu_us);
+        st.health = Health {
+            gyro: sensor(true, imu),
+            accel: sensor(true, imu),
+            mag: sensor(true, h.mag_ok),
+            abs_pressure: sensor(true, h.baro_ok),
+            diff_pressure: sensor(self.last_pitot_us.is_some(), fresh(self.last_pitot_us)),
+            gps: sensor(self.last_gps_us.is_some(), h.gps_ok),
+            ahrs: sensor(true, h.attitude_ok && h.position_ok),
+            prearm_ok: false,
+        };
+        let (seq, state) = self.guidance.mission_status(
+            services.missions().mission(),
+            self.commander.mode == Px4Mode::MISSION,
+        );
+        st.mission_current = seq;
+        st.mission_state = state;
+        let s = self.situation();
+        self.status.health.prearm_ok = prearm_failure(&s).is_none();
+    }
+}
+
+impl Commander for Pilot {
+    fn request(&mut self, request: Request) -> Outcome {
+        let s = self.situation();
+        let outcome = self.commander.request(request, &s);
+        // Mode and arming changes show in the next heartbeat already.
+        self.status.armed = self.commander.armed;
+        self.status.mode = self.commander.mode;
+        outcome
+    }
+}
+
+fn fix_type(v: u8) -> GpsFixType {
+    use GpsFixType::*;
+    match v {
+        1 => GPS_FIX_TYPE_NO_FIX,
+        2 => GPS_FIX_TYPE_2D_FIX,
+        3 => GPS_FIX_TYPE_3D_FIX,
+        4 => GPS_FIX_TYPE_DGPS,
+        5 => GPS_FIX_TYPE_RTK_FLOAT,
+        6 => GPS_FIX_TYPE_RTK_FIXED,
+        7 => GPS_FIX_TYPE_STATIC,
+        8 => GPS_FIX_TYPE_PPP,
+        _ => GPS_FIX_TYPE_NO_GPS,
+    }
+}
+
+fn finite(x: f64) -> f64 {
+    if x.is_finite() { x } else { 0.0 }
+}
+
+fn finite3(v: Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(finite(v.x), finite(v.y), finite(v.z))
+}

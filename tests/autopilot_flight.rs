@@ -1,0 +1,561 @@
+//! The embedded autopilot flying the simulated airship in closed loop, in
+//! process: the simulator's sensor frames become HIL_SENSOR and HIL_GPS
+//! messages for the [`Pilot`], its HIL_ACTUATOR_CONTROLS drive the
+//! simulator, and commands and missions arrive through the [`Services`] as a
+//! ground station would send them. Ground truth (`sim.flight.state`) is read
+//! only by the assertions.
+
+use std::time::Duration;
+
+use dirigible::autopilot::params::{Params, Value};
+use dirigible::autopilot::pilot::Pilot;
+use dirigible::autopilot::vehicle_link::StreamProfile;
+use dirigible::autopilot::{
+    Commander, GeoPoint, Identity, LandedState, Outcome, Outgoing, Px4Mode, Request, Sender,
+    Services,
+};
+use dirigible::config::{self, Scenario, Source};
+use dirigible::environment::geodesy::{Geodetic, LocalFrame};
+use dirigible::failures::Failures;
+use dirigible::link::hil::{self, Latest};
+use dirigible::model::cache::{self, CachePolicy};
+use dirigible::simulator::Simulator;
+use mavlink::dialects::common::{
+    HEARTBEAT_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame, MavMessage,
+    MavMissionResult, MavMissionType, MavType, MissionState,
+};
+use nalgebra::{Vector2, Vector3};
+
+const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
+const GCS: Sender = Sender {
+    link: 0,
+    system_id: 245,
+    component_id: 190,
+};
+
+fn home() -> GeoPoint {
+    GeoPoint {
+        lat_deg: HOME.0,
+        lon_deg: HOME.1,
+        alt_msl_m: HOME.2,
+    }
+}
+
+/// A point `north`, `east` metres from home, for mission items.
+fn geo(north: f64, east: f64) -> (i32, i32) {
+    let frame = LocalFrame::new(Geodetic::from_degrees(HOME.0, HOME.1, HOME.2));
+    let g = frame.ned_to_geodetic(&Vector3::new(north, east, 0.0));
+    (
+        (g.lat_deg() * 1e7).round() as i32,
+        (g.lon_deg() * 1e7).round() as i32,
+    )
+}
+
+/// The electrical power of the thrusters: P = P_hover (|u|^1.5), the
+/// momentum-theory law of a propeller's power against its thrust, with 10 W
+/// per newton of full thrust, plus 5 W of avionics, from a 4-cell pack.
+fn power(sim: &Simulator, controls: &[f32; 16], armed: bool) -> (f32, f32) {
+    const VOLTS: f64 = 15.2;
+    let mut watts = 5.0;
+    if armed {
+        for t in &sim.flight.model.reduced.airframe.thrusters {
+            let u = f64::from(controls[t.channel]).abs();
+            watts += 10.0 * t.max_thrust * u.powf(1.5);
+        }
+    }
+    (VOLTS as f32, (watts / VOLTS) as f32)
+}
+
+struct Flight {
+    sim: Simulator,
+    pilot: Pilot,
+    services: Services,
+    latest: Latest,
+    out: Vec<Outgoing>,
+    now: Duration,
+    /// MISSION_ITEM_REACHED seqs in the order sent, and the STATUSTEXTs.
+    reached: Vec<u16>,
+    texts: Vec<String>,
+    /// Send a GCS heartbeat every second.
+    gcs_alive: bool,
+    last_controls: [f32; 16],
+    armed: bool,
+}
+
+impl Flight {
+    fn new(model: &str, scenario_env: &str, params: &[(&str, Value)]) -> Self {
+        let loaded = config::load_model(model).expect("shipped model");
+        let (reduced, _) = cache::load_or_build(&loaded, &CachePolicy::user_default(), &|_| {})
+            .expect("model builds");
+        let text = format!(
+            "model = \"{model}\"\nduration_s = 1.0\nseed = 7\n[initial]\non_ground = true\n\
+             [environment]\nground = true\n{scenario_env}\n"
+        );
+        let scenario = Scenario::parse(Source::new("test.toml", &text)).expect("scenario");
+        let sim = Simulator::new(reduced, scenario, HOME, 2026.9, Failures::default())
+            .expect("simulator");
+        let mut p = Params::default();
+        for (name, value) in params {
+            p.set(name, *value).expect("valid parameter");
+        }
+        let pilot = Pilot::new(&sim.flight.model.reduced.airframe, &p, home());
+        let services = Services::new(Identity::default(), &[StreamProfile::Onboard], p);
+        Flight {
+            sim,
+            pilot,
+            services,
+            latest: Latest::default(),
+            out: Vec::new(),
+            now: Duration::ZERO,
+            reached: Vec::new(),
+            texts: Vec::new(),
+            gcs_alive: true,
+            last_controls: [0.0; 16],
+            armed: false,
+        }
+    }
+
+    /// One 4 ms lockstep period, as the daemon runs it.
+    fn step(&mut self) {
+        let frame = self.sim.sample();
+        self.latest.update(&frame);
+        self.pilot
+            .sensor(&hil::hil_sensor(&frame, &self.latest, false));
+        if let Some(fix) = &frame.gps {
+            self.pilot.gps(&hil::hil_gps(fix, frame.time_us));
+        }
+        let (v, a) = power(&self.sim, &self.last_controls, self.armed);
+        self.pilot.power(v, a);
+        self.now = Duration::from_micros(frame.time_us);
+        let c = self
+            .pilot
+            .update(self.now, &mut self.services, &mut self.out);
+        if self.gcs_alive && frame.time_us % 1_000_000 == 0 {
+            let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                mavtype: MavType::MAV_TYPE_GCS,
+                ..HEARTBEAT_DATA::DEFAULT
+            });
+            self.handle(&heartbeat);
+        }
+        self.services
+            .tick(self.now, self.pilot.status(), &mut self.out);
+        self.collect();
+        let controls = hil::controls(&c).expect("valid controls");
+        self.last_controls = c.controls;
+        self.armed = controls.armed;
+        self.sim.advance(&controls).expect("physics steps");
+    }
+
+    fn handle(&mut self, message: &MavMessage) {
+        let st = self.pilot.status().clone();
+        self.services
+            .handle(self.now, GCS, message, &st, &mut self.pilot, &mut self.out);
+    }
+
+    fn collect(&mut self) {
+        for o in self.out.drain(..) {
+            match &o.message {
+                MavMessage::MISSION_ITEM_REACHED(r) => self.reached.push(r.seq),
+                MavMessage::STATUSTEXT(s) => {
+                    let text = s.text.to_str().unwrap_or("").to_string();
+                    self.texts.push(text);
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn run_for(&mut self, seconds: f64, mut each: impl FnMut(&Flight)) {
+        let end = self.now + Duration::from_secs_f64(seconds);
+        while self.now < end {
+            self.step();
+            each(self);
+        }
+    }
+
+    /// Runs until `done` or `timeout` seconds have passed; returns the time taken.
+    fn run_until(
+        &mut self,
+        timeout: f64,
+        mut each: impl FnMut(&Flight),
+        done: impl Fn(&Flight) -> bool,
+    ) -> Option<f64> {
+        let start = self.now;
+        let end = start + Duration::from_secs_f64(timeout);
+        while self.now < end {
+            self.step();
+            each(self);
+            if done(self) {
+                return Some((self.now - start).as_secs_f64());
+            }
+        }
+        None
+    }
+
+    fn request(&mut self, r: Request) -> Outcome {
+        self.pilot.request(r)
+    }
+
+    /// Truth: position NED from the simulator's home, m.
+    fn truth_position(&self) -> Vector3<f64> {
+        self.sim.flight.state.position
+    }
+
+    fn truth_velocity_ned(&self) -> Vector3<f64> {
+        let s = &self.sim.flight.state;
+        s.attitude.transform_vector(&s.velocity)
+    }
+
+    /// Waits for the estimator's pre-arm health, then arms.
+    fn arm(&mut self) {
+        let ready = self.run_until(120.0, |_| {}, |f| f.pilot.status().health.prearm_ok);
+        assert!(ready.is_some(), "pre-arm checks never passed");
+        assert_eq!(
+            self.request(Request::Arm { force: false }),
+            Outcome::Accepted
+        );
+    }
+
+    fn takeoff(&mut self, height: f64) -> f64 {
+        let alt = HOME.2 + height;
+        assert_eq!(
+            self.request(Request::Takeoff { alt_msl_m: alt }),
+            Outcome::Accepted
+        );
+        let t = self.run_until(120.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::HOLD);
+        t.expect("takeoff completes")
+    }
+
+    /// Uploads a mission (or fence) plan as a ground station does.
+    fn upload(&mut self, items: &[MISSION_ITEM_INT_DATA], t: MavMissionType) {
+        self.handle(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+            opaque_id: 0,
+        }));
+        for _ in 0..items.len() + 1 {
+            let mut next = None;
+            let mut acked = None;
+            for o in self.out.drain(..) {
+                match o.message {
+                    MavMessage::MISSION_REQUEST_INT(r) => next = Some(r.seq),
+                    MavMessage::MISSION_ACK(a) => acked = Some(a.mavtype),
+                    _ => {}
+                }
+            }
+            if let Some(result) = acked {
+                assert_eq!(result, MavMissionResult::MAV_MISSION_ACCEPTED);
+                return;
+            }
+            let seq = next.expect("the vehicle asks for the next item");
+            let mut item = items[usize::from(seq)].clone();
+            item.mission_type = t;
+            self.handle(&MavMessage::MISSION_ITEM_INT(item));
+        }
+        panic!("upload did not finish");
+    }
+}
+
+/// A mission item at `at` (north, east of home, m; `None`: lat = lon = 0,
+/// "where the ship is"), altitude `z` above home.
+fn item(
+    seq: u16,
+    command: MavCmd,
+    params: [f32; 4],
+    at: Option<(f64, f64)>,
+    z: f32,
+) -> MISSION_ITEM_INT_DATA {
+    let (x, y) = at.map_or((0, 0), |(n, e)| geo(n, e));
+    MISSION_ITEM_INT_DATA {
+        param1: params[0],
+        param2: params[1],
+        param3: params[2],
+        param4: params[3],
+        x,
+        y,
+        z,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        current: u8::from(seq == 0),
+        autocontinue: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn to_segment(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+    (a + ab * t - p).norm()
+}
+
+#[test]
+fn takes_off_holds_and_lands() {
+    let mut f = Flight::new("cloudship", "", &[]);
+    f.arm();
+    let climb_s = f.takeoff(20.0);
+    let mut heights = Vec::new();
+    f.run_for(60.0, |f| {
+        heights.push(-f.truth_position().z);
+        if std::env::var("TRACE").is_ok() && f.sim.time_us % 2_000_000 == 0 {
+            let e = f.pilot.estimate();
+            println!(
+                "t {:.1} h {:.2} vz {:.2} est h {:.2} vz {:.2} ctl {:?}",
+                f.now.as_secs_f64(),
+                -f.truth_position().z,
+                f.truth_velocity_ned().z,
+                -e.position_ned.z,
+                e.velocity_ned.z,
+                &f.last_controls[..4]
+            );
+        }
+    });
+    let (lo, hi) = heights
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| {
+            (a.min(h), b.max(h))
+        });
+    assert_eq!(f.request(Request::Land), Outcome::Accepted);
+    let mut touchdown_speed = None;
+    let mut was_airborne = true;
+    let landed_after = f.run_until(
+        240.0,
+        |f| {
+            let on_ground = f.sim.flight.state.anchors.iter().any(|a| a.is_some());
+            if on_ground && was_airborne && touchdown_speed.is_none() {
+                touchdown_speed = Some(f.truth_velocity_ned().z);
+            }
+            was_airborne = !on_ground;
+            if std::env::var("TRACE").is_ok() && f.sim.time_us % 500_000 == 0 {
+                let e = f.pilot.estimate();
+                println!(
+                    "t {:.1} h {:.2} vz {:.2} est h {:.2} vz {:.2} ctl {:?} ground {on_ground}",
+                    f.now.as_secs_f64(),
+                    -f.truth_position().z,
+                    f.truth_velocity_ned().z,
+                    -e.position_ned.z,
+                    e.velocity_ned.z,
+                    &f.last_controls[..4]
+                );
+            }
+        },
+        |f| !f.pilot.status().armed,
+    );
+    println!(
+        "takeoff to 20 m in {climb_s:.1} s; holding 60 s: height {lo:.2} to {hi:.2} m; \
+         landed and disarmed after {landed_after:?} s, touch-down at {touchdown_speed:?} m/s"
+    );
+    assert!(lo > 18.0 && hi < 22.0);
+    assert!(landed_after.is_some(), "disarmed after landing");
+    assert!(touchdown_speed.expect("touched down") < 0.5);
+    assert_eq!(f.pilot.status().landed, LandedState::OnGround);
+}
+
+/// The square patrol of the acceptance tests: takeoff to 20 m, four
+/// waypoints on 100 m legs, DO_JUMP back to the first for a second lap.
+fn patrol() -> Vec<MISSION_ITEM_INT_DATA> {
+    use MavCmd::*;
+    let nan = f32::NAN;
+    vec![
+        item(0, MAV_CMD_NAV_TAKEOFF, [0.0, 0.0, 0.0, nan], None, 20.0),
+        item(
+            1,
+            MAV_CMD_NAV_WAYPOINT,
+            [0.0, 5.0, 0.0, nan],
+            Some((100.0, 0.0)),
+            20.0,
+        ),
+        item(
+            2,
+            MAV_CMD_NAV_WAYPOINT,
+            [0.0, 5.0, 0.0, nan],
+            Some((100.0, 100.0)),
+            20.0,
+        ),
+        item(
+            3,
+            MAV_CMD_NAV_WAYPOINT,
+            [0.0, 5.0, 0.0, nan],
+            Some((0.0, 100.0)),
+            20.0,
+        ),
+        item(
+            4,
+            MAV_CMD_NAV_WAYPOINT,
+            [0.0, 5.0, 0.0, nan],
+            Some((0.0, 0.0)),
+            20.0,
+        ),
+        item(5, MAV_CMD_DO_JUMP, [1.0, 1.0, 0.0, 0.0], None, 0.0),
+    ]
+}
+
+const SQUARE: [(f64, f64); 4] = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)];
+
+fn off_square(p: Vector2<f64>) -> f64 {
+    (0..4)
+        .map(|i| {
+            let (a, b) = (SQUARE[i], SQUARE[(i + 1) % 4]);
+            to_segment(p, Vector2::new(a.0, a.1), Vector2::new(b.0, b.1))
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Estimate minus truth along a flight, at the IMU (the point the
+/// estimator tracks), in the simulator's local frame.
+#[derive(Default)]
+struct EstimateErrors {
+    attitude_deg: Vec<f64>,
+    horizontal_m: Vec<f64>,
+    vertical_m: Vec<f64>,
+}
+
+impl EstimateErrors {
+    fn add(&mut self, f: &Flight) {
+        let e = f.pilot.estimate();
+        let Some(origin) = e.origin else { return };
+        let s = &f.sim.flight.state;
+        let imu = f
+            .sim
+            .flight
+            .model
+            .reduced
+            .airframe
+            .sensors
+            .as_ref()
+            .map_or(Vector3::zeros(), |m| m.imu.position);
+        let truth = s.position + s.attitude.transform_vector(&imu);
+        let origin_ned = f.sim.local.geodetic_to_ned(&origin);
+        let est = e.position_ned + origin_ned;
+        self.attitude_deg
+            .push(e.attitude.angle_to(&s.attitude).to_degrees());
+        self.horizontal_m.push((est - truth).xy().norm());
+        self.vertical_m.push(est.z - truth.z);
+    }
+}
+
+/// Flies the patrol; returns the worst distance from the square while
+/// flying the laps, the reached items, and the estimate's errors.
+fn fly_patrol(
+    model: &str,
+    params: &[(&str, Value)],
+    timeout_s: f64,
+) -> (Flight, f64, EstimateErrors) {
+    let mut f = Flight::new(model, "", params);
+    f.upload(&patrol(), MavMissionType::MAV_MISSION_TYPE_MISSION);
+    f.arm();
+    assert_eq!(
+        f.request(Request::SetMode(Px4Mode::MISSION)),
+        Outcome::Accepted
+    );
+    let mut worst = 0.0f64;
+    let mut errors = EstimateErrors::default();
+    let finished = f.run_until(
+        timeout_s,
+        |f| {
+            // From the first waypoint's leg on (the takeoff climbs at home).
+            if f.reached.first() == Some(&0) {
+                worst = worst.max(off_square(f.truth_position().xy()));
+            }
+            if f.sim.time_us % 100_000 == 0 {
+                errors.add(f);
+            }
+            if std::env::var("TRACE").is_ok() && f.sim.time_us % 1_000_000 == 0 {
+                let p = f.truth_position();
+                let e = f.pilot.estimate();
+                let v = f.truth_velocity_ned();
+                println!(
+                    "t {:.0} p {:.1} {:.1} {:.1} v {:.2} {:.2} hdg {:.0} r {:.1} cur {} ctl {:.2?}",
+                    f.now.as_secs_f64(),
+                    p.x,
+                    p.y,
+                    -p.z,
+                    v.x,
+                    v.y,
+                    e.attitude.euler_angles().2.to_degrees(),
+                    f.pilot.controller().yaw_rate().to_degrees(),
+                    f.pilot.status().mission_current,
+                    &f.last_controls[..4]
+                );
+            }
+        },
+        |f| f.pilot.status().mission_state == MissionState::MISSION_STATE_COMPLETE,
+    );
+    println!("{model}: patrol finished after {finished:?} s");
+    assert!(
+        finished.is_some(),
+        "mission finished; reached {:?}",
+        f.reached
+    );
+    (f, worst, errors)
+}
+
+fn return_and_land(f: &mut Flight) -> (f64, f64) {
+    assert_eq!(f.request(Request::ReturnToLaunch), Outcome::Accepted);
+    let t = f.run_until(600.0, |_| {}, |f| !f.pilot.status().armed);
+    let t = t.expect("returned, landed and disarmed");
+    let p = f.truth_position();
+    (t, p.xy().norm())
+}
+
+#[test]
+fn flies_a_square_patrol_twice_and_returns() {
+    let overrides: Vec<(String, f32)> = std::env::var("PARAMS")
+        .unwrap_or_default()
+        .split(',')
+        .filter(|s| !s.is_empty())
+        .map(|kv| {
+            let (k, v) = kv.split_once('=').unwrap();
+            (k.to_string(), v.parse().unwrap())
+        })
+        .collect();
+    let o: Vec<(&str, Value)> = overrides
+        .iter()
+        .map(|(k, v)| (k.as_str(), Value::Float(*v)))
+        .collect();
+    let (mut f, worst, errors) = fly_patrol("cloudship", &o, 900.0);
+    assert_eq!(f.reached, [0, 1, 2, 3, 4, 1, 2, 3, 4]);
+    let (rtl_s, from_home) = return_and_land(&mut f);
+    println!(
+        "cloudship patrol: farthest from the legs {worst:.2} m; RTL and landing {rtl_s:.1} s, \
+         {from_home:.2} m from home"
+    );
+    println!(
+        "estimate vs truth over the patrol: attitude RMS {:.2}°, horizontal RMS {:.2} m, altitude RMS {:.2} m",
+        rms(&errors.attitude_deg),
+        rms(&errors.horizontal_m),
+        rms(&errors.vertical_m)
+    );
+    assert!(worst < 10.0);
+    assert!(from_home < 5.0);
+    assert!(rms(&errors.attitude_deg) < 2.0);
+    assert!(rms(&errors.horizontal_m) < 3.0);
+    assert!(rms(&errors.vertical_m) < 1.5);
+}
+
+#[test]
+fn probe_inertia() {
+    let f = Flight::new("cloudship", "", &[]);
+    let m = &f.sim.flight.model.mass;
+    println!(
+        "model mass diag: {:?}",
+        (0..6).map(|i| m[(i, i)]).collect::<Vec<_>>()
+    );
+    println!("plant: {:?}", f.pilot.controller().plant());
+    let g = Flight::new("skyship500", "", &[]);
+    let m = &g.sim.flight.model.mass;
+    println!(
+        "sky mass diag: {:?}",
+        (0..6).map(|i| m[(i, i)]).collect::<Vec<_>>()
+    );
+    println!("sky plant: {:?}", g.pilot.controller().plant());
+}
