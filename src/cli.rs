@@ -13,6 +13,7 @@ use crate::model::{self, BuildError, StructuralModel};
 
 mod fly;
 mod info;
+mod run;
 mod sim;
 mod vtk;
 
@@ -23,7 +24,7 @@ mod vtk;
     about = "Flexible-airship simulator that speaks MAVLink"
 )]
 struct Cli {
-    /// Without a command: the default airship's `model info`.
+    /// Without a command: `run`, the default airship with its autopilot.
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -35,6 +36,9 @@ enum Command {
         #[command(subcommand)]
         command: ModelCommand,
     },
+    /// The airship with its embedded autopilot: a PX4-like vehicle for
+    /// QGroundControl and MAVSDK (UDP 14550 and 14540+N).
+    Run(Box<run::RunCmdArgs>),
     /// Simulator for PX4 SITL (HIL over TCP or UDP, lockstep).
     Sim(Box<sim::SimArgs>),
     /// Fly a scenario without an autopilot and write its trajectory (CSV).
@@ -103,14 +107,13 @@ pub fn parse_home(s: &str) -> Result<(f64, f64, f64), String> {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging();
-    let command = cli.command.unwrap_or(Command::Model {
-        command: ModelCommand::Info {
-            model: config::DEFAULT_MODEL.to_string(),
-            home: None,
-            json: false,
-            no_cache: false,
+    let command = match cli.command {
+        Some(command) => command,
+        None => match Cli::parse_from(["dirigible", "run"]).command {
+            Some(run) => run,
+            None => unreachable!("`run` parses to a command"),
         },
-    });
+    };
     let result = match command {
         Command::Model { command } => run_model(command),
         Command::Fly {
@@ -119,6 +122,7 @@ pub fn main() -> ExitCode {
             no_cache,
         } => fly::run(&scenario, output.as_deref(), cache_policy(no_cache)),
         Command::Sim(args) => sim::run(*args),
+        Command::Run(args) => run::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,8 @@
 //! The running simulator (the I/O edge): wall clock, pacing, sockets, logs.
-//! [`sim`] serves PX4 over its simulator protocol; the embedded-autopilot
-//! daemon builds on the same pieces.
+//! [`sim`] serves PX4 over its simulator protocol; [`run`] flies the
+//! airship with the embedded autopilot behind the vehicle's MAVLink links.
 
+pub mod run;
 pub mod sim;
 
 use std::fs::File;
@@ -107,6 +108,11 @@ impl Recorder {
             None => None,
         };
         Ok(Self { tlog, truth })
+    }
+
+    /// Whether frames are being logged (callers skip encoding otherwise).
+    pub fn logs_frames(&self) -> bool {
+        self.tlog.is_some()
     }
 
     /// Logs one frame, stamped with the wall clock (the tlog format's time).

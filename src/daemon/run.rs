@@ -1,0 +1,360 @@
+//! `dirigible run`: the simulator and the embedded autopilot in one process,
+//! with the vehicle's MAVLink links of PX4 SITL instance N (DESIGN §7).
+//!
+//! Every sensor period (4 ms):
+//! 1. the simulator samples its sensors into the messages of PX4's simulator
+//!    protocol (HIL_SENSOR, HIL_GPS at its rate) plus the power module's
+//!    BATTERY_STATUS;
+//! 2. the autopilot takes them — handed over in process, or over a real
+//!    loopback UDP link with `--hil-over-udp` — and answers with
+//!    HIL_ACTUATOR_CONTROLS, checked like PX4's (NaN or out of range:
+//!    refused, counted, held one period, then zero);
+//! 3. the ground-station and API links are polled; every message goes to the
+//!    vehicle services, whose replies and streams go out at once;
+//! 4. the physics steps one period under the controls, paced to the speed
+//!    factor.
+//!
+//! The autopilot never sees the simulator's state: only those messages.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::{HIL_ACTUATOR_CONTROLS_DATA, MavMessage};
+
+use super::{Pacer, Recorder, Speed};
+use crate::autopilot::pilot::Pilot;
+use crate::autopilot::{Outgoing, Route, Sender, Services};
+use crate::link::hil::{self, ControlsGuard, Latest};
+use crate::link::{Encoder, Frame, LinkStats, Loss, UdpConfig, UdpLink};
+use crate::simulator::Simulator;
+
+/// How the sensor messages reach the autopilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HilTransport {
+    /// Function calls: the same messages, no sockets.
+    InProcess,
+    /// A pair of UDP sockets on 127.0.0.1, the autopilot's side bound where
+    /// PX4's simulator port would be (4560 + N).
+    Udp,
+}
+
+pub struct RunOptions {
+    pub instance: u8,
+    /// The autopilot's MAVLink system id (PX4 instance N: N + 1).
+    pub system_id: u8,
+    pub speed: Speed,
+    /// Stop after this much simulated time (None: until Ctrl-C).
+    pub duration_s: Option<f64>,
+    pub hil: HilTransport,
+    /// Deliberate datagram loss on the GCS and API links (tests).
+    pub loss: Option<Loss>,
+    /// Where the parameters that differ from the defaults are kept.
+    pub params_path: PathBuf,
+}
+
+/// The vehicle's links, in the order of their stream profiles.
+pub const GCS_LINK: usize = 0;
+pub const API_LINK: usize = 1;
+
+/// Parameters changed by a ground station are written at most this often
+/// (and at exit), so a burst of PARAM_SETs costs one write.
+const PARAM_SAVE_INTERVAL: Duration = Duration::from_secs(1);
+
+/// How long the HIL link over UDP may take for one message on loopback
+/// before the exchange counts as lost.
+const HIL_UDP_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// The HIL link over real sockets: the simulator's end and the autopilot's.
+struct HilSockets {
+    sim: UdpLink,
+    autopilot: UdpLink,
+    frames: Vec<(SocketAddr, Frame)>,
+}
+
+impl HilSockets {
+    fn open(instance: u8, system_id: u8) -> std::io::Result<Self> {
+        let loopback = |port: u16| SocketAddr::from(([127, 0, 0, 1], port));
+        let mut autopilot =
+            UdpConfig::new(loopback(crate::link::tcp::px4_sim_addr(instance).port()));
+        autopilot.system_id = system_id;
+        let autopilot = UdpLink::bind(autopilot)?;
+        let mut sim = UdpConfig::new(loopback(0));
+        sim.remote = Some(autopilot.local_addr()?);
+        sim.system_id = SIM_SYSTEM_ID;
+        sim.component_id = SIM_COMPONENT_ID;
+        Ok(HilSockets {
+            sim: UdpLink::bind(sim)?,
+            autopilot,
+            frames: Vec::new(),
+        })
+    }
+
+    /// Sends the simulator's messages and hands what arrives to the pilot.
+    fn carry_sensors(
+        &mut self,
+        messages: &[MavMessage],
+        pilot: &mut Pilot,
+        recorder: &mut Recorder,
+    ) -> Result<(), String> {
+        for m in messages {
+            recorder.frame(&self.sim.send(m));
+        }
+        let want = messages.len();
+        let mut got = 0;
+        let deadline = Instant::now() + HIL_UDP_TIMEOUT;
+        while got < want {
+            self.frames.clear();
+            self.autopilot
+                .poll(Instant::now(), &mut self.frames)
+                .map_err(|e| format!("HIL link: {e}"))?;
+            for (_, f) in &self.frames {
+                deliver(&f.message, pilot);
+                got += 1;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if got < want {
+                if left.is_zero() {
+                    return Err("HIL link: a sensor message did not arrive on loopback".into());
+                }
+                self.autopilot
+                    .wait_readable(left)
+                    .map_err(|e| format!("HIL link: {e}"))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends the autopilot's controls back; what the simulator received.
+    fn carry_controls(
+        &mut self,
+        controls: HIL_ACTUATOR_CONTROLS_DATA,
+        recorder: &mut Recorder,
+    ) -> Result<HIL_ACTUATOR_CONTROLS_DATA, String> {
+        recorder.frame(
+            &self
+                .autopilot
+                .send(&MavMessage::HIL_ACTUATOR_CONTROLS(controls)),
+        );
+        let deadline = Instant::now() + HIL_UDP_TIMEOUT;
+        loop {
+            self.frames.clear();
+            self.sim
+                .poll(Instant::now(), &mut self.frames)
+                .map_err(|e| format!("HIL link: {e}"))?;
+            let received = self
+                .frames
+                .iter()
+                .rev()
+                .find_map(|(_, f)| match &f.message {
+                    MavMessage::HIL_ACTUATOR_CONTROLS(c) => Some(c.clone()),
+                    _ => None,
+                });
+            if let Some(c) = received {
+                return Ok(c);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err("HIL link: the controls did not arrive on loopback".into());
+            }
+            self.sim
+                .wait_readable(left)
+                .map_err(|e| format!("HIL link: {e}"))?;
+        }
+    }
+}
+
+/// The simulator's ids on the HIL link (PX4 ignores them).
+const SIM_SYSTEM_ID: u8 = 1;
+const SIM_COMPONENT_ID: u8 = 51;
+
+/// One simulator message into the autopilot.
+fn deliver(message: &MavMessage, pilot: &mut Pilot) {
+    match message {
+        MavMessage::HIL_SENSOR(m) => pilot.sensor(m),
+        MavMessage::HIL_GPS(m) => pilot.gps(m),
+        MavMessage::BATTERY_STATUS(m) => {
+            if let Some((v, i)) = hil::power_reading(m) {
+                pilot.power(v, i);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The GCS link and the API link of instance N, in [`GCS_LINK`], [`API_LINK`] order.
+pub fn vehicle_links(
+    instance: u8,
+    loss: Option<Loss>,
+    system_id: u8,
+) -> std::io::Result<Vec<UdpLink>> {
+    [UdpConfig::gcs(instance), UdpConfig::api(instance)]
+        .into_iter()
+        .enumerate()
+        .map(|(i, mut config)| {
+            config.system_id = system_id;
+            config.component_id = 1;
+            // Each link's loss pattern is its own.
+            config.loss = loss.map(|l| Loss {
+                seed: l.seed.wrapping_add(i as u64),
+                ..l
+            });
+            UdpLink::bind(config)
+        })
+        .collect()
+}
+
+/// Counters printed at exit.
+pub struct RunReport {
+    pub links: Vec<LinkStats>,
+    pub controls_refused: u64,
+}
+
+/// Runs simulator and autopilot until `duration_s` or `stop`.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    sim: &mut Simulator,
+    pilot: &mut Pilot,
+    services: &mut Services,
+    links: &mut [UdpLink],
+    options: &RunOptions,
+    recorder: &mut Recorder,
+    stop: &Arc<AtomicBool>,
+) -> Result<RunReport, String> {
+    let mut hil_sockets = match options.hil {
+        HilTransport::InProcess => None,
+        HilTransport::Udp => Some(
+            HilSockets::open(options.instance, options.system_id)
+                .map_err(|e| format!("cannot open the HIL link: {e}"))?,
+        ),
+    };
+    // In process the HIL messages are still logged as the link would carry
+    // them, so a tlog holds the sensor data the autopilot flew on.
+    let mut hil_log = (
+        Encoder::new(SIM_SYSTEM_ID, SIM_COMPONENT_ID),
+        Encoder::new(options.system_id, 1),
+    );
+    let mut latest = Latest::default();
+    let mut guard = ControlsGuard::default();
+    let mut to_pilot: Vec<MavMessage> = Vec::with_capacity(3);
+    let mut out: Vec<Outgoing> = Vec::with_capacity(64);
+    let mut received: Vec<(SocketAddr, Frame)> = Vec::with_capacity(64);
+    let mut pacer = Pacer::new(options.speed, sim.time_us);
+    let end_us = options.duration_s.map(|d| (d * 1e6) as u64);
+    let mut saved_revision = services.params().revision();
+    let mut last_save = Instant::now();
+
+    while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| sim.time_us < e) {
+        let now = Duration::from_micros(sim.time_us);
+        let frame = sim.sample();
+        latest.update(&frame);
+        to_pilot.clear();
+        to_pilot.push(MavMessage::HIL_SENSOR(hil::hil_sensor(
+            &frame, &latest, false,
+        )));
+        if let Some(fix) = &frame.gps {
+            to_pilot.push(MavMessage::HIL_GPS(hil::hil_gps(fix, frame.time_us)));
+        }
+        if let Some(power) = sim.power() {
+            to_pilot.push(MavMessage::BATTERY_STATUS(hil::power_module(&power)));
+        }
+        match &mut hil_sockets {
+            None => {
+                for m in &to_pilot {
+                    if recorder.logs_frames() {
+                        recorder.frame(&hil_log.0.encode(m));
+                    }
+                    deliver(m, pilot);
+                }
+            }
+            Some(s) => s.carry_sensors(&to_pilot, pilot, recorder)?,
+        }
+
+        out.clear();
+        let commanded = pilot.update(now, services, &mut out);
+        let commanded = match &mut hil_sockets {
+            None => {
+                if recorder.logs_frames() {
+                    let m = MavMessage::HIL_ACTUATOR_CONTROLS(commanded.clone());
+                    recorder.frame(&hil_log.1.encode(&m));
+                }
+                commanded
+            }
+            Some(s) => s.carry_controls(commanded, recorder)?,
+        };
+        let controls = guard.accept(hil::controls(&commanded));
+
+        for (index, link) in links.iter_mut().enumerate() {
+            received.clear();
+            if let Err(e) = link.poll(Instant::now(), &mut received) {
+                tracing::warn!("link {index}: {e}");
+            }
+            for (_, f) in &received {
+                recorder.frame(&f.raw);
+                // The services read the vehicle's status as it was before
+                // this message; the commander (the pilot) may change it.
+                let status = pilot.status().clone();
+                services.handle(
+                    now,
+                    Sender::new(index, &f.header),
+                    &f.message,
+                    &status,
+                    pilot,
+                    &mut out,
+                );
+            }
+        }
+        services.tick(now, pilot.status(), &mut out);
+        send(links, &out, recorder);
+
+        if services.params().revision() != saved_revision
+            && last_save.elapsed() >= PARAM_SAVE_INTERVAL
+        {
+            save_params(services, options)?;
+            saved_revision = services.params().revision();
+            last_save = Instant::now();
+        }
+
+        sim.advance(&controls).map_err(|e| e.to_string())?;
+        recorder.truth(&sim.flight.model, &sim.flight.state, &sim.flight.env);
+        pacer.wait(sim.time_us);
+    }
+    if services.params().revision() != saved_revision {
+        save_params(services, options)?;
+    }
+    recorder
+        .finish()
+        .map_err(|e| format!("cannot finish a log: {e}"))?;
+    Ok(RunReport {
+        links: links.iter().map(|l| *l.stats()).collect(),
+        controls_refused: guard.refused,
+    })
+}
+
+fn send(links: &mut [UdpLink], out: &[Outgoing], recorder: &mut Recorder) {
+    for o in out {
+        match o.route {
+            Route::Link(i) => {
+                if let Some(link) = links.get_mut(i) {
+                    recorder.frame(&link.send(&o.message));
+                }
+            }
+            Route::All => {
+                for link in links.iter_mut() {
+                    recorder.frame(&link.send(&o.message));
+                }
+            }
+        }
+    }
+}
+
+fn save_params(services: &Services, options: &RunOptions) -> Result<(), String> {
+    services.params().save(&options.params_path).map_err(|e| {
+        format!(
+            "cannot save the parameters to {}: {e}",
+            options.params_path.display()
+        )
+    })
+}
