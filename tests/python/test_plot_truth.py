@@ -6,7 +6,7 @@ import sys
 
 from PIL import Image
 
-from conftest import ROOT
+from dirigible_daemon import ROOT
 
 SCENARIO = """model = "cloudship"
 duration_s = 6.0

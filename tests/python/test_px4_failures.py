@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import free_port
+from dirigible_daemon import free_port
 from px4_standin import Px4StandIn
 
 HOME = (47.397742, 8.545594, 488.0)

@@ -22,7 +22,7 @@ import time
 
 import pytest
 
-from conftest import ROOT
+from dirigible_daemon import ROOT
 
 SCRIPT = ROOT / "sitl" / "px4" / "run_px4.sh"
 

@@ -16,7 +16,7 @@ import pytest
 from pygeomag import GeoMag
 from pymavlink import mavutil
 
-from conftest import ROOT, free_port
+from dirigible_daemon import ROOT, free_port
 from px4_standin import Px4StandIn, body_velocity, isa_pressure_hpa, metres_between
 
 HOME = (47.397742, 8.545594, 488.0)
