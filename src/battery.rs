@@ -143,7 +143,7 @@ mod tests {
         let area = std::f64::consts::PI * 0.25 * 0.25 / 4.0;
         let ideal = t.powf(1.5) / (2.0 * rho * area).sqrt();
         let p = b.power_w(&[t], rho);
-        assert!((p - (ideal / 0.45 + 3.0)).abs() < 1e-9, "{p} vs {ideal}");
+        assert!((p - (ideal / 0.55 + 3.0)).abs() < 1e-9, "{p} vs {ideal}");
         // Reverse thrust draws the same.
         assert_eq!(b.power_w(&[-t], rho), p);
     }

@@ -65,7 +65,10 @@ pub struct BatterySpec {
     #[serde(default = "BatterySpec::avionics")]
     pub avionics_power_w: f64,
     /// Ideal (momentum-theory) power over electrical power: figure of merit
-    /// of the propeller times motor and ESC efficiency.
+    /// of the propeller (0.6 to 0.7 for small fixed-pitch propellers) times
+    /// motor and ESC efficiency (about 0.85). The default, 0.55, gives 5 g of
+    /// thrust per watt at 1.6 kgf from a 10-inch propeller, as bench data of
+    /// such motors do.
     #[serde(default = "BatterySpec::efficiency")]
     pub propulsive_efficiency: f64,
     /// State of charge at start-up, 0 to 1.
@@ -87,7 +90,7 @@ impl BatterySpec {
         3.0
     }
     fn efficiency() -> f64 {
-        0.45
+        0.55
     }
     fn full() -> f64 {
         1.0
