@@ -528,9 +528,11 @@ impl Services {
         if self.params.handle(from, message, out) {
             return;
         }
+        // The mission protocol's timeouts are about the peer: link clock.
+        let link_now = self.link.link_time(now);
         if self
             .mission
-            .handle(now, from, message, vehicle, commander, out)
+            .handle(link_now, from, message, vehicle, commander, out)
         {
             return;
         }
@@ -557,7 +559,7 @@ impl Services {
             out,
         );
         self.params.tick(out);
-        self.mission.tick(now, out);
+        self.mission.tick(self.link.link_time(now), out);
     }
 
     /// Queues a STATUSTEXT for every link (commander events, failsafes).
@@ -577,10 +579,25 @@ impl Services {
         self.link.finish_command(now, command, outcome, out);
     }
 
-    /// When a ground station's HEARTBEAT last arrived on any link (for the
-    /// data-link-loss failsafe, NAV_DLL_ACT after COM_DL_LOSS_T).
+    /// When a ground station's HEARTBEAT last arrived on any link, on the
+    /// link clock (for the data-link-loss failsafe, NAV_DLL_ACT after
+    /// COM_DL_LOSS_T; compare it with [`Services::link_time`]).
     pub fn gcs_last_heard(&self) -> Option<Duration> {
         self.link.gcs_last_heard()
+    }
+
+    /// Sets the clock of what concerns the links' peers: protocol timeouts
+    /// and retries, command resends, ground-station silence. The daemon
+    /// gives the wall time since start, which the peers keep whatever the
+    /// speed factor; unset (tests, a flight without peers) it is the
+    /// simulated time of each call.
+    pub fn set_link_clock(&mut self, link_now: Duration) {
+        self.link.set_link_clock(link_now);
+    }
+
+    /// The link clock at simulated time `now`.
+    pub fn link_time(&self, now: Duration) -> Duration {
+        self.link.link_time(now)
     }
 
     pub fn params(&self) -> &Params {

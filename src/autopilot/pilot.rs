@@ -458,7 +458,7 @@ impl Pilot {
         let c = &mut self.commander;
         let lost = link_lost(
             services.gcs_last_heard(),
-            now,
+            services.link_time(now),
             f64::from(p.int("COM_DL_LOSS_T")),
         );
         if lost && !c.failsafes.link_lost {

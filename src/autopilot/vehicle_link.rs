@@ -321,7 +321,9 @@ pub struct VehicleLink {
     /// Commands answered IN_PROGRESS, waiting for their final ACK.
     pending: Vec<(Sender, MavCmd)>,
     status: VecDeque<(MavSeverity, String)>,
+    /// On the link clock (see [`VehicleLink::set_link_clock`]).
     gcs_last_heard: Option<Duration>,
+    link_clock: Option<Duration>,
 }
 
 impl VehicleLink {
@@ -333,7 +335,23 @@ impl VehicleLink {
             pending: Vec::new(),
             status: VecDeque::new(),
             gcs_last_heard: None,
+            link_clock: None,
         }
+    }
+
+    /// The time of the links' peers, for what is about them rather than
+    /// about the flight: when a ground station was last heard, how long a
+    /// resent command is answered from memory. A ground station keeps the
+    /// wall clock whatever the speed factor (MAVSDK sends its heartbeat each
+    /// wall-clock second, resends a command after 0.5 s), so the daemon
+    /// passes the wall time here. Unset, it is the simulated time.
+    pub fn set_link_clock(&mut self, link_now: Duration) {
+        self.link_clock = Some(link_now);
+    }
+
+    /// The link clock at simulated time `now`.
+    pub fn link_time(&self, now: Duration) -> Duration {
+        self.link_clock.unwrap_or(now)
     }
 
     pub fn gcs_last_heard(&self) -> Option<Duration> {
@@ -372,7 +390,7 @@ impl VehicleLink {
         };
         match message {
             MavMessage::HEARTBEAT(m) if m.mavtype == MAV_TYPE_GCS => {
-                self.gcs_last_heard = Some(now);
+                self.gcs_last_heard = Some(self.link_time(now));
             }
             MavMessage::COMMAND_LONG(m)
                 if self.identity.addressed(m.target_system, m.target_component) =>
@@ -480,7 +498,7 @@ impl VehicleLink {
         for r in &mut self.recent {
             if r.command.id == command && r.result == MavResult::MAV_RESULT_IN_PROGRESS {
                 r.result = result;
-                r.at = now;
+                r.at = self.link_clock.unwrap_or(now);
             }
         }
         self.pending.retain(|&(from, id)| {
@@ -506,9 +524,10 @@ impl VehicleLink {
         out: &mut Vec<Outgoing>,
     ) {
         // A command still in progress stays remembered until it finishes.
+        let link_now = self.link_time(ctx.now);
         self.recent.retain(|r| {
             r.result == MavResult::MAV_RESULT_IN_PROGRESS
-                || ctx.now.saturating_sub(r.at) < REPEAT_WINDOW
+                || link_now.saturating_sub(r.at) < REPEAT_WINDOW
         });
         if let Some(r) = self
             .recent
@@ -533,7 +552,7 @@ impl VehicleLink {
                 from: ctx.from,
                 command,
                 result,
-                at: ctx.now,
+                at: link_now,
             });
         }
         self.pending_if_in_progress(result, ctx.from, command.id);

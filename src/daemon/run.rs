@@ -245,6 +245,8 @@ pub fn run(
     let end_us = options.duration_s.map(|d| (d * 1e6) as u64);
     let mut saved_revision = services.params().revision();
     let mut last_save = Instant::now();
+    // Ground stations keep the wall clock: their timeouts are measured on it.
+    let started = Instant::now();
 
     while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| sim.time_us < e) {
         let now = Duration::from_micros(sim.time_us);
@@ -273,6 +275,7 @@ pub fn run(
         }
 
         out.clear();
+        services.set_link_clock(started.elapsed());
         let commanded = pilot.update(now, services, &mut out);
         let commanded = match &mut hil_sockets {
             None => {

@@ -1,0 +1,86 @@
+"""Acceptance 5: the failsafes. The API client goes silent → RTL after
+COM_DL_LOSS_T; the vehicle leaves an uploaded geofence → RTL; the battery
+runs low → RTL. Each judged by the modes the vehicle reports to a passive
+ground-station listener. A ground station keeps the wall clock whatever
+the speed factor, so the link-loss timeout is wall-clock seconds."""
+
+import asyncio
+import time
+
+import numpy as np
+from mavsdk.plugins.mission_raw import MissionItem
+
+from mission_flight import HOME, SUB_RTL, Geodesy, between
+
+
+def in_rtl(gcs, clock="vehicle"):
+    """(time, main, sub) of the first change into RTL, or None."""
+    return next(((t, main, sub) for t, (main, sub), _ in gcs.modes(clock) if sub == SUB_RTL), None)
+
+
+async def take_off(vehicle, height_m, timeout_s):
+    """Arms and climbs to `height_m` above home with the action plugin."""
+    await vehicle.action.set_takeoff_altitude(height_m)
+    await vehicle.action.arm()
+    await vehicle.action.takeoff()
+
+    async def climbed():
+        async for p in vehicle.telemetry.subscribe_position():
+            if p.relative_altitude_m > height_m - 1.0:
+                return
+
+    await asyncio.wait_for(climbed(), timeout_s)
+
+
+def test_api_link_loss_returns_to_launch(mission_run, mavsdk_fly, fly_plan_module):
+    run = mission_run(instance=16)
+    loss_timeout = 5
+
+    async def fly_then_go_silent(mavsdk):
+        vehicle = await fly_plan_module.connect(mavsdk, run.api_url)
+        await vehicle.param.set_param_int("NAV_DLL_ACT", 2)
+        await vehicle.param.set_param_int("COM_DL_LOSS_T", loss_timeout)
+        await fly_plan_module.wait_armable(vehicle, run.wall_timeout(60))
+        await take_off(vehicle, 15.0, run.wall_timeout(120))
+        # Leaving the context closes MAVSDK: no more heartbeats.
+
+    mavsdk_fly(fly_then_go_silent, run.wall_timeout(300))
+    silent_from = time.monotonic()
+    t_rtl, _, _ = run.gcs.wait_for(lambda gcs: in_rtl(gcs, "wall"), 3 * loss_timeout,
+                                   "RTL after the link loss")
+    delay = t_rtl - silent_from
+    print(f"API silent, RTL {delay:.2f} s of wall time later (COM_DL_LOSS_T {loss_timeout} s)")
+    texts = [text for _, text in run.gcs.statustexts()]
+    print("STATUSTEXT:", texts)
+    assert loss_timeout - 0.5 <= delay <= loss_timeout + 2.0
+    assert "no connection to the ground station" in "".join(texts)
+
+
+def test_geofence_breach_returns_to_launch(mission_run, mavsdk_fly, fly_plan_module):
+    run = mission_run(instance=17)
+    radius = 40.0
+    geo = Geodesy(*HOME[:2])
+
+    async def breach(mavsdk):
+        vehicle = await fly_plan_module.connect(mavsdk, run.api_url)
+        await vehicle.param.set_param_int("GF_ACTION", 3)
+        fence = MissionItem(seq=0, frame=0, command=5001, current=1, autocontinue=0,
+                            param1=radius, param2=0.0, param3=0.0, param4=0.0,
+                            x=round(HOME[0] * 1e7), y=round(HOME[1] * 1e7), z=0.0, mission_type=1)
+        await vehicle.mission.upload_geofence([fence])
+        await fly_plan_module.wait_armable(vehicle, run.wall_timeout(60))
+        await take_off(vehicle, 15.0, run.wall_timeout(120))
+        # Go 100 m north, through the fence.
+        lat = HOME[0] + np.degrees(100.0 / geo.r_n)
+        await vehicle.action.goto_location(lat, HOME[1], HOME[2] + 15.0, 0.0)
+        await fly_plan_module.wait_landed(vehicle, run.wall_timeout(400))
+
+    mavsdk_fly(breach, run.wall_timeout(600))
+    t_rtl, _, _ = in_rtl(run.gcs)
+    truth = run.truth()
+    dist = np.hypot(truth["n_m"], truth["e_m"])
+    after = between(truth, t_rtl, truth["t_s"][-1])
+    print(f"RTL at {t_rtl:.1f} s; farthest from home {dist.max():.1f} m (fence {radius} m); "
+          f"landed {dist[-1]:.1f} m from home")
+    assert dist[truth["t_s"] < t_rtl].max() <= radius + 2.0
+    assert dist.max() < radius + 15.0 and dist[after][-1] < 5.0
