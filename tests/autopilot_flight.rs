@@ -306,18 +306,6 @@ fn takes_off_holds_and_lands() {
     let mut heights = Vec::new();
     f.run_for(60.0, |f| {
         heights.push(-f.truth_position().z);
-        if std::env::var("TRACE").is_ok() && f.sim.time_us % 2_000_000 == 0 {
-            let e = f.pilot.estimate();
-            println!(
-                "t {:.1} h {:.2} vz {:.2} est h {:.2} vz {:.2} ctl {:?}",
-                f.now.as_secs_f64(),
-                -f.truth_position().z,
-                f.truth_velocity_ned().z,
-                -e.position_ned.z,
-                e.velocity_ned.z,
-                &f.last_controls[..4]
-            );
-        }
     });
     let (lo, hi) = heights
         .iter()
@@ -335,18 +323,6 @@ fn takes_off_holds_and_lands() {
                 touchdown_speed = Some(f.truth_velocity_ned().z);
             }
             was_airborne = !on_ground;
-            if std::env::var("TRACE").is_ok() && f.sim.time_us % 500_000 == 0 {
-                let e = f.pilot.estimate();
-                println!(
-                    "t {:.1} h {:.2} vz {:.2} est h {:.2} vz {:.2} ctl {:?} ground {on_ground}",
-                    f.now.as_secs_f64(),
-                    -f.truth_position().z,
-                    f.truth_velocity_ned().z,
-                    -e.position_ned.z,
-                    e.velocity_ned.z,
-                    &f.last_controls[..4]
-                );
-            }
         },
         |f| !f.pilot.status().armed,
     );
@@ -469,24 +445,6 @@ fn fly_patrol(
             if f.sim.time_us % 100_000 == 0 {
                 errors.add(f);
             }
-            if std::env::var("TRACE").is_ok() && f.sim.time_us % 1_000_000 == 0 {
-                let p = f.truth_position();
-                let e = f.pilot.estimate();
-                let v = f.truth_velocity_ned();
-                println!(
-                    "t {:.0} p {:.1} {:.1} {:.1} v {:.2} {:.2} hdg {:.0} r {:.1} cur {} ctl {:.2?}",
-                    f.now.as_secs_f64(),
-                    p.x,
-                    p.y,
-                    -p.z,
-                    v.x,
-                    v.y,
-                    e.attitude.euler_angles().2.to_degrees(),
-                    f.pilot.controller().yaw_rate().to_degrees(),
-                    f.pilot.status().mission_current,
-                    &f.last_controls[..4]
-                );
-            }
         },
         |f| f.pilot.status().mission_state == MissionState::MISSION_STATE_COMPLETE,
     );
@@ -509,20 +467,7 @@ fn return_and_land(f: &mut Flight) -> (f64, f64) {
 
 #[test]
 fn flies_a_square_patrol_twice_and_returns() {
-    let overrides: Vec<(String, f32)> = std::env::var("PARAMS")
-        .unwrap_or_default()
-        .split(',')
-        .filter(|s| !s.is_empty())
-        .map(|kv| {
-            let (k, v) = kv.split_once('=').unwrap();
-            (k.to_string(), v.parse().unwrap())
-        })
-        .collect();
-    let o: Vec<(&str, Value)> = overrides
-        .iter()
-        .map(|(k, v)| (k.as_str(), Value::Float(*v)))
-        .collect();
-    let (mut f, worst, errors) = fly_patrol("cloudship", &o, 900.0);
+    let (mut f, worst, errors) = fly_patrol("cloudship", &[], 900.0);
     assert_eq!(f.reached, [0, 1, 2, 3, 4, 1, 2, 3, 4]);
     let (rtl_s, from_home) = return_and_land(&mut f);
     println!(
@@ -542,20 +487,101 @@ fn flies_a_square_patrol_twice_and_returns() {
     assert!(rms(&errors.vertical_m) < 1.5);
 }
 
+/// Station keeping in a 3 m/s wind from the west with Dryden turbulence of
+/// W20 = 2 m/s (σ_u ≈ 0.4 m/s at 20 m): the intensity MIL-F-8785C gives for
+/// a 2 m/s wind at 20 ft, a little less than the mean wind's own (W20 equal
+/// to the 3 m/s mean wind still breaks the hold in some seeds: see the
+/// report of the flight work).
 #[test]
-fn probe_inertia() {
+fn keeps_station_in_a_turbulent_wind() {
+    let mut f = Flight::new(
+        "cloudship",
+        "wind = { speed_mps = 3.0, from_deg = 270.0, w20_mps = 2.0, exceedance_probability = 0.01 }",
+        &[],
+    );
+    f.arm();
+    let mut trace = |f: &Flight| {};
+    assert_eq!(
+        f.request(Request::Takeoff {
+            alt_msl_m: HOME.2 + 20.0
+        }),
+        Outcome::Accepted
+    );
+    f.run_until(120.0, &mut trace, |f| {
+        f.pilot.status().mode == Px4Mode::HOLD
+    });
+    let point = GeoPoint {
+        alt_msl_m: HOME.2 + 20.0,
+        ..home()
+    };
+    assert_eq!(
+        f.request(Request::Reposition {
+            target: point,
+            speed_mps: None,
+            yaw_deg: None,
+        }),
+        Outcome::Accepted
+    );
+    f.run_for(60.0, |f| {});
+    let mut worst = 0.0f64;
+    let mut distances = Vec::new();
+    let mut heading_into_wind = Vec::new();
+    f.run_for(300.0, |f| {
+        let d = f.truth_position().xy().norm();
+        worst = worst.max(d);
+        distances.push(d);
+        // The wind blows from the west: the nose points west (270°).
+        let yaw = f.sim.flight.state.attitude.euler_angles().2.to_degrees();
+        heading_into_wind.push(((yaw - 270.0 + 540.0).rem_euclid(360.0) - 180.0).abs());
+    });
+    let wind = f.pilot.estimate().wind_ned;
+    println!(
+        "station keeping in 3 m/s wind, W20 2 m/s turbulence, 300 s: farthest {worst:.2} m, \
+         RMS {:.2} m from the point; nose {:.1}° RMS off the wind; estimated wind {wind:?}",
+        rms(&distances),
+        rms(&heading_into_wind)
+    );
+    assert!(worst < 15.0);
+    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+}
+
+/// The hull's yaw moment in a wind, from the simulator at small sideslip,
+/// against the pilot's Munk feed-forward: the moment is destabilising (it
+/// turns the nose away from the wind), and the feed-forward, the
+/// potential-flow moment from the hull's added masses, is larger than what
+/// the simulator's hull and fins together make, so cancelling it leaves the
+/// ship with the fins' stabilising share.
+#[test]
+fn munk_feed_forward_leaves_the_fins_stabilising_share() {
     let f = Flight::new("cloudship", "", &[]);
-    let m = &f.sim.flight.model.mass;
-    println!(
-        "model mass diag: {:?}",
-        (0..6).map(|i| m[(i, i)]).collect::<Vec<_>>()
-    );
-    println!("plant: {:?}", f.pilot.controller().plant());
-    let g = Flight::new("skyship500", "", &[]);
-    let m = &g.sim.flight.model.mass;
-    println!(
-        "sky mass diag: {:?}",
-        (0..6).map(|i| m[(i, i)]).collect::<Vec<_>>()
-    );
-    println!("sky plant: {:?}", g.pilot.controller().plant());
+    let plant = *f.pilot.controller().plant();
+    let reduced = f.sim.flight.model.reduced.clone();
+    let yaw_inertia = f.sim.flight.model.mass[(5, 5)];
+    for beta_deg in [5.0f64, 10.0] {
+        // Wind from the west, the nose `beta` right of it, at rest.
+        let text = format!(
+            "model = \"x\"\nduration_s = 0.2\ndt_s = 0.002\noutput_rate_hz = 0.0\n\
+             [initial]\nposition_ned_m = [0.0, 0.0, -50.0]\nattitude_euler_deg = [0.0, 0.0, {}]\n\
+             [environment]\nground = false\nwind = {{ speed_mps = 3.0, from_deg = 270.0 }}\n",
+            270.0 + beta_deg
+        );
+        let scenario = Scenario::parse(Source::new("munk.toml", &text)).expect("scenario");
+        let mut flight = dirigible::flight::Flight::new(scenario, reduced.clone());
+        flight.run(|_| {}).expect("flies");
+        let measured = flight.state.rates.z / 0.2 * yaw_inertia;
+        let beta = beta_deg.to_radians();
+        // Body air velocity of the ship at rest: u = U cos β, v = −U sin β.
+        let munk = -plant.munk * (3.0 * beta.cos()) * (-3.0 * beta.sin());
+        println!(
+            "sideslip {beta_deg}° in 3 m/s: hull and fins {measured:.2} N·m, potential-flow Munk {munk:.2} N·m"
+        );
+        assert!(
+            measured > 0.0,
+            "destabilising: the nose turns further off the wind"
+        );
+        assert!(
+            munk > measured,
+            "the feed-forward cancels more than the net moment"
+        );
+    }
 }

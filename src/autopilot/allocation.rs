@@ -99,6 +99,14 @@ pub struct Allocator {
 /// each time the direction wanders over the edge.
 const REVERSE_HYSTERESIS_RAD: f64 = 0.17;
 
+/// The most of the differential's arm a hard turn may ask the tilt for
+/// (cos 45°): the thrust keeps at least half its vertical effect.
+const YAW_TILT_COS_MAX: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// The share of the lateral thrusters' authority the yaw may use before the
+/// tilt is turned for differential thrust: the rest is the margin for a gust.
+const LATERAL_MARGIN: f64 = 0.5;
+
 /// Below this fraction of full thrust the direction of the demand is noise;
 /// the tilt stays where it is.
 const DIRECTION_DEADBAND: f64 = 0.01;
@@ -212,6 +220,31 @@ impl Allocator {
                 angle.clamp(-limit, limit)
             };
         }
+        // Yaw before the force's direction: when the lateral thrusters
+        // cannot make the yaw moment, the tilt is turned towards the
+        // horizontal until differential thrust can (its arm shrinks with
+        // cos tilt). The force then loses its component across the thrust,
+        // a few seconds of lost lift in a hard turn against the hull's
+        // Munk moment, which the tail alone cannot master in a wind.
+        let wanted_yaw = finite(demand.yaw_moment).abs();
+        let lateral_max = self.lateral_authority();
+        let differential_max: f64 = self
+            .mains
+            .iter()
+            .map(|m| yaw_arm(m, 0.0).abs() * m.max_thrust)
+            .sum();
+        let lateral_share = LATERAL_MARGIN * lateral_max;
+        if wanted_yaw > lateral_share && differential_max > 0.0 && self.servo.is_some() {
+            let needed = ((wanted_yaw - lateral_share) / differential_max).min(YAW_TILT_COS_MAX);
+            if self.target.cos().abs() < needed {
+                let t = needed.acos();
+                self.target = if self.target.abs() <= std::f64::consts::FRAC_PI_2 {
+                    t.copysign(self.target)
+                } else {
+                    (std::f64::consts::PI - t).copysign(self.target)
+                };
+            }
+        }
         if let Some(servo) = self.servo {
             let step = servo.rate_rad_s * dt.max(0.0);
             self.tilt += (self.target - self.tilt).clamp(-step, step);
@@ -301,6 +334,14 @@ impl Allocator {
             yaw_moment: made,
             force_saturated,
         }
+    }
+
+    /// The laterals' largest yaw moment, N·m.
+    fn lateral_authority(&self) -> f64 {
+        self.laterals
+            .iter()
+            .map(|l| l.arm.abs() * l.max_thrust)
+            .sum()
     }
 
     /// Sets the lateral outputs for `moment`, shared in proportion to each

@@ -112,6 +112,10 @@ pub struct Plant {
     pub inertia_z: f64,
     /// Slowest main motor's time constant, s.
     pub motor_lag: f64,
+    /// The Munk moment's coefficient (m₂ − m₁ = ρV(k2 − k1), kg): the yaw
+    /// moment of a hull with body air velocity (u, v) is −(m₂ − m₁) u v,
+    /// which turns it broadside to the flow.
+    pub munk: f64,
 }
 
 impl Plant {
@@ -150,6 +154,7 @@ impl Plant {
             mass_z: m * (1.0 + k.k2),
             inertia_z: inertia,
             motor_lag,
+            munk: m * (k.k2 - k.k1),
         }
     }
 
@@ -227,6 +232,9 @@ impl Gains {
 /// heading (a hold in calm air): with hysteresis, m/s.
 const HEADING_FROM_AIR_ON: f64 = 0.6;
 const HEADING_FROM_AIR_OFF: f64 = 0.3;
+/// Largest crab angle off the upwind heading while holding against the
+/// wind, rad: corrects a cross-wind error at |w| sin 35° ≈ 0.6 |w|.
+const MAX_CRAB: f64 = 0.61;
 /// Fraction of the yaw authority the heading loop plans to brake with,
 /// leaving the rest to the rate loop's disturbance rejection.
 const YAW_BRAKE_SHARE: f64 = 0.5;
@@ -334,7 +342,17 @@ impl Controller {
             air > HEADING_FROM_AIR_ON
         };
         let heading_sp = if self.heading_from_air {
-            v_air.y.atan2(v_air.x)
+            let mut h = v_air.y.atan2(v_air.x);
+            // Slower over the ground than the wind blows, the ship must
+            // face into it; the crab angle that corrects a cross-wind error
+            // is capped so that the heading stays near the upwind one and
+            // a position error passing round the hold point does not swing
+            // the heading (and the Munk moment with it) through large angles.
+            if wind.norm() > sp_v.norm() && wind.norm() > HEADING_FROM_AIR_ON {
+                let upwind = (-wind.y).atan2(-wind.x);
+                h = upwind + wrap_pi(h - upwind).clamp(-MAX_CRAB, MAX_CRAB);
+            }
+            h
         } else {
             sp.yaw
                 .filter(|y| y.is_finite())
@@ -350,12 +368,36 @@ impl Controller {
         let rate_sp = sqrt_controller(err, g.yaw_p, brake).clamp(-g.yaw_rate_max, g.yaw_rate_max);
         let rate_err = rate_sp - self.yaw_rate;
         let yaw_accel = g.yaw_rate_p * rate_err + self.yaw_integral;
-        let yaw_moment = plant.inertia_z * yaw_accel;
+        // The hull's Munk moment, cancelled by feed-forward: it is
+        // destabilising (measured on the cloudship in a 3 m/s wind: 27 N·m
+        // per radian of sideslip net of the fins, more than the heading
+        // loop's stiffness I·AS_YAWR_P·AS_YAW_P), and known from the hull's
+        // added masses and the air velocity. Cancelling the potential-flow
+        // part leaves the fins' stabilising moment.
+        let wind3 = Vector3::new(wind.x, wind.y, 0.0);
+        let air_body = nav
+            .attitude
+            .inverse_transform_vector(&(nav.velocity - wind3));
+        let munk = plant.munk * air_body.x * air_body.y;
+        let yaw_moment = plant.inertia_z * yaw_accel + finite(munk);
 
-        // Speed along the heading.
-        let speed_sp = sp_v.dot(&along);
+        // Speed along the heading, as an air-relative speed: pushing
+        // through the air while the nose is far off the air-velocity heading
+        // makes the hull's destabilising (Munk) moment, which grows with
+        // the airspeed squared and soon exceeds the tail's authority. So the
+        // forward airspeed asked for is scaled by cos² of the heading error
+        // and never negative: far off heading the ship drifts with the air,
+        // where only its inertia resists the turn, and pushes once the nose
+        // is round (how blimp pilots turn into the wind).
+        let heading_err = wrap_pi(heading_sp - psi);
+        let alignment = heading_err.cos().max(0.0).powi(2);
+        let speed_sp = wind.dot(&along) + (v_air.dot(&along) * alignment).max(0.0);
         let speed_err = speed_sp - v_ground.dot(&along);
-        let accel_x = g.speed_p * speed_err + self.speed_integral;
+        // The integral holds the drag of flying through the air along the
+        // heading; drifting with the air while the nose comes round there
+        // is none to hold, so it acts (and learns) in proportion to the
+        // alignment.
+        let accel_x = g.speed_p * speed_err + self.speed_integral * alignment;
 
         // Height.
         let climb_max = sp
@@ -397,8 +439,9 @@ impl Controller {
         let dt = dt.clamp(0.0, 0.1);
         let force_free = !allocation.force_saturated;
         if force_free || speed_err * self.speed_integral < 0.0 {
-            self.speed_integral = finite(self.speed_integral + g.speed_i * speed_err * dt)
-                .clamp(-accel_up_max, accel_up_max);
+            self.speed_integral =
+                finite(self.speed_integral + g.speed_i * alignment * speed_err * dt)
+                    .clamp(-accel_up_max, accel_up_max);
         }
         if force_free || climb_err * self.climb_integral < 0.0 {
             self.climb_integral = finite(self.climb_integral + g.climb_i * climb_err * dt)
