@@ -425,7 +425,7 @@ fn fly_patrol(
     model: &str,
     params: &[(&str, Value)],
     timeout_s: f64,
-) -> (Flight, f64, EstimateErrors) {
+) -> (Flight, [f64; 2], EstimateErrors) {
     let mut f = Flight::new(model, "", params);
     f.upload(&patrol(), MavMissionType::MAV_MISSION_TYPE_MISSION);
     f.arm();
@@ -433,14 +433,17 @@ fn fly_patrol(
         f.request(Request::SetMode(Px4Mode::MISSION)),
         Outcome::Accepted
     );
-    let mut worst = 0.0f64;
+    let mut worst = [0.0f64; 2];
     let mut errors = EstimateErrors::default();
     let finished = f.run_until(
         timeout_s,
         |f| {
-            // From the first waypoint's leg on (the takeoff climbs at home).
+            // From the first waypoint's leg on (the takeoff climbs at home);
+            // the second lap begins once its first corner (the fifth item
+            // reached) is behind.
             if f.reached.first() == Some(&0) {
-                worst = worst.max(off_square(f.truth_position().xy()));
+                let lap = usize::from(f.reached.len() > 5);
+                worst[lap] = worst[lap].max(off_square(f.truth_position().xy()));
             }
             if f.sim.time_us % 100_000 == 0 {
                 errors.add(f);
@@ -467,8 +470,9 @@ fn return_and_land(f: &mut Flight) -> (f64, f64) {
 
 #[test]
 fn flies_a_square_patrol_twice_and_returns() {
-    let (mut f, worst, errors) = fly_patrol("cloudship", &[], 900.0);
+    let (mut f, laps, errors) = fly_patrol("cloudship", &[], 900.0);
     assert_eq!(f.reached, [0, 1, 2, 3, 4, 1, 2, 3, 4]);
+    let worst = laps[0].max(laps[1]);
     let (rtl_s, from_home) = return_and_land(&mut f);
     println!(
         "cloudship patrol: farthest from the legs {worst:.2} m; RTL and landing {rtl_s:.1} s, \
@@ -584,4 +588,185 @@ fn munk_feed_forward_leaves_the_fins_stabilising_share() {
             "the feed-forward cancels more than the net moment"
         );
     }
+}
+
+/// Flies to a point `north` metres from home at 20 m.
+fn go_north(f: &mut Flight, north: f64) {
+    let (lat, lon) = geo(north, 0.0);
+    let target = GeoPoint {
+        lat_deg: f64::from(lat) * 1e-7,
+        lon_deg: f64::from(lon) * 1e-7,
+        alt_msl_m: HOME.2 + 20.0,
+    };
+    assert_eq!(
+        f.request(Request::Reposition {
+            target,
+            speed_mps: None,
+            yaw_deg: None,
+        }),
+        Outcome::Accepted
+    );
+}
+
+#[test]
+fn data_link_loss_returns_after_com_dl_loss_t() {
+    let mut f = Flight::new(
+        "cloudship",
+        "",
+        &[
+            ("NAV_DLL_ACT", Value::Int(2)),
+            ("COM_DL_LOSS_T", Value::Int(10)),
+        ],
+    );
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 60.0);
+    f.run_for(30.0, |_| {});
+    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+    let last_heartbeat = f.services.gcs_last_heard().expect("heartbeats were heard");
+    f.gcs_alive = false;
+    let after = f
+        .run_until(30.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::RTL)
+        .expect("returns on link loss");
+    let silent = (f.now - last_heartbeat).as_secs_f64();
+    assert!(f.pilot.status().failsafe);
+    assert!(f.texts.iter().any(|t| t.contains("no connection")));
+    let landed = f.run_until(300.0, |_| {}, |f| !f.pilot.status().armed);
+    let from_home = f.truth_position().xy().norm();
+    println!(
+        "link loss: RTL {after:.1} s after silencing, {silent:.1} s after the last heartbeat \
+         (COM_DL_LOSS_T 10 s); landed after {landed:?} s, {from_home:.2} m from home"
+    );
+    assert!((10.0..11.5).contains(&silent));
+    assert!(landed.is_some() && from_home < 5.0);
+}
+
+#[test]
+fn geofence_breaches_hold_at_the_distance_limit_and_return_from_a_polygon() {
+    // GF_MAX_HOR_DIST with GF_ACTION 2: hold where the breach was.
+    let mut f = Flight::new(
+        "cloudship",
+        "",
+        &[
+            ("GF_MAX_HOR_DIST", Value::Float(40.0)),
+            ("GF_ACTION", Value::Int(2)),
+        ],
+    );
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 80.0);
+    let breach = f
+        .run_until(120.0, |_| {}, |f| f.pilot.status().failsafe)
+        .expect("breaches the 40 m limit");
+    let at_breach = f.truth_position().x;
+    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+    let mut farthest = 0.0f64;
+    f.run_for(40.0, |f| {
+        farthest = farthest.max(f.truth_position().xy().norm())
+    });
+    println!(
+        "distance fence 40 m: breached {breach:.1} s after the goto at {at_breach:.1} m north; \
+         held, farthest {farthest:.1} m from home"
+    );
+    // It stops within its braking distance of the breach: 4 m/s cruise at
+    // the hold's planned 1 m/s² (a quarter of the thrust over the mass) is
+    // 8 m, plus NAV_ACC_RAD.
+    assert!(farthest < 40.0 + 8.0 + 5.0);
+    assert!(f.texts.iter().any(|t| t.contains("geofence")));
+
+    // An inclusion polygon 30 m around home with GF_ACTION 3: return.
+    let mut f = Flight::new("cloudship", "", &[("GF_ACTION", Value::Int(3))]);
+    let corners = [(-30.0, -30.0), (30.0, -30.0), (30.0, 30.0), (-30.0, 30.0)];
+    let fence: Vec<_> = corners
+        .iter()
+        .enumerate()
+        .map(|(i, &(n, e))| {
+            let mut it = item(
+                i as u16,
+                MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                [4.0, 0.0, 0.0, 0.0],
+                Some((n, e)),
+                0.0,
+            );
+            it.frame = MavFrame::MAV_FRAME_GLOBAL;
+            it
+        })
+        .collect();
+    f.upload(&fence, MavMissionType::MAV_MISSION_TYPE_FENCE);
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 60.0);
+    let breach = f
+        .run_until(120.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::RTL)
+        .expect("returns on leaving the polygon");
+    let at_breach = f.truth_position().x;
+    let landed = f.run_until(300.0, |_| {}, |f| !f.pilot.status().armed);
+    println!(
+        "fence polygon ±30 m: returning {breach:.1} s after the goto at {at_breach:.1} m north; \
+         landed after {landed:?} s, {:.2} m from home",
+        f.truth_position().xy().norm()
+    );
+    assert!((29.0..35.0).contains(&at_breach));
+    assert!(landed.is_some());
+}
+
+#[test]
+fn low_battery_returns_at_the_critical_level() {
+    // 120 mAh: hovering draws about 2 A here, so the critical level
+    // (BAT_CRIT_THR 7 %) comes within minutes.
+    let mut f = Flight::new(
+        "cloudship",
+        "",
+        &[
+            ("BAT1_CAPACITY", Value::Float(120.0)),
+            ("COM_LOW_BAT_ACT", Value::Int(3)),
+        ],
+    );
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 40.0);
+    let rtl = f
+        .run_until(600.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::RTL)
+        .expect("returns at the critical level");
+    let remaining = f
+        .pilot
+        .status()
+        .battery
+        .remaining
+        .expect("a battery reading");
+    println!(
+        "low battery: RTL {rtl:.1} s after the goto at {:.1} % remaining ({:.1} mAh used)",
+        100.0 * remaining,
+        f.pilot.status().battery.consumed_mah
+    );
+    assert!(remaining <= 0.07 && remaining > 0.05);
+    assert!(f.texts.iter().any(|t| t.contains("low battery")));
+    assert!(f.texts.iter().any(|t| t.contains("critical battery")));
+    assert!(f.pilot.status().failsafe);
+}
+
+/// The 52 m Skyship on the same patrol with the same code and parameters:
+/// its gains scale through its masses and motor lag. Its turns are wide
+/// (no tail thruster, 20°/s tilt, 1 s engine lag), so the check is that
+/// the laps are alike (no growing oscillation) and within its own length of
+/// the legs, and that it comes home.
+#[test]
+fn skyship_flies_the_patrol_with_the_same_code() {
+    let (mut f, laps, errors) = fly_patrol("skyship500", &[], 2400.0);
+    assert_eq!(f.reached, [0, 1, 2, 3, 4, 1, 2, 3, 4]);
+    let length = f.pilot.controller().plant().length;
+    let (rtl_s, from_home) = return_and_land(&mut f);
+    println!(
+        "skyship500 patrol: farthest from the legs {:.1} m on lap 1, {:.1} m on lap 2 (hull {length:.0} m); \
+         estimate: attitude RMS {:.2}°, horizontal RMS {:.2} m, altitude RMS {:.2} m; \
+         RTL and landing {rtl_s:.1} s, {from_home:.1} m from home",
+        laps[0],
+        laps[1],
+        rms(&errors.attitude_deg),
+        rms(&errors.horizontal_m),
+        rms(&errors.vertical_m)
+    );
+    assert!(laps[0] < length && laps[1] < length);
+    assert!(laps[1] < 1.2 * laps[0] + 2.0, "the second lap is no worse");
+    assert!(from_home < 0.5 * length);
 }

@@ -85,6 +85,11 @@ pub struct Context<'a> {
     /// the largest yaw rate, rad/s (for turn radii).
     pub brake_accel: f64,
     pub yaw_rate_max: f64,
+    /// Hull length, m: a ship cannot put its centre more precisely than
+    /// about half its length, the circle it swings through as it turns
+    /// about its pivot point, so arrival at home and holds counts within
+    /// that if NAV_ACC_RAD is smaller.
+    pub hull_length: f64,
 }
 
 impl Context<'_> {
@@ -974,7 +979,8 @@ fn return_home(ctx: &Context, r: &mut Return, cruise: f64) -> (Setpoint, bool) {
         Return::Cruise { from, down } => {
             let target = Vector3::new(home.x, home.y, *down);
             let sp = fly_to(ctx, *from, &target, cruise, true, None);
-            if (here.xy() - home.xy()).norm() <= ctx.f("NAV_ACC_RAD") {
+            let arrival = ctx.f("NAV_ACC_RAD").max(0.5 * ctx.hull_length);
+            if (here.xy() - home.xy()).norm() <= arrival {
                 *r = Return::Descend;
             }
             (sp, false)
