@@ -770,3 +770,90 @@ fn skyship_flies_the_patrol_with_the_same_code() {
     assert!(laps[1] < 1.2 * laps[0] + 2.0, "the second lap is no worse");
     assert!(from_home < 0.5 * length);
 }
+
+/// Amplitude of `x` (sampled at 250 Hz) at `hz`: one DFT bin over the
+/// whole record, Hann-windowed.
+fn amplitude_at(x: &[f64], hz: f64) -> f64 {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (i, v) in x.iter().enumerate() {
+        let w = 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n).cos();
+        let phase = std::f64::consts::TAU * hz * i as f64 / 250.0;
+        re += w * (v - mean) * phase.cos();
+        im += w * (v - mean) * phase.sin();
+    }
+    // The Hann window's coherent gain is ½.
+    4.0 * re.hypot(im) / n
+}
+
+/// Hovering in a turbulent wind, which keeps the hull's first wet mode
+/// ringing: its frequency shows in the gyro, and with the 2 Hz gyro filter
+/// (IMU_GYRO_CUTOFF) the rate loop passes much less of it to the thrusters
+/// than with the filter off.
+#[test]
+fn the_gyro_filter_keeps_the_first_hull_mode_out_of_the_thrusters() {
+    let wind = "wind = { speed_mps = 3.0, from_deg = 270.0, w20_mps = 2.0, exceedance_probability = 0.01 }";
+    let run = |cutoff: f32| {
+        let mut f = Flight::new(
+            "cloudship",
+            wind,
+            &[("IMU_GYRO_CUTOFF", Value::Float(cutoff))],
+        );
+        f.arm();
+        f.takeoff(20.0);
+        f.run_for(20.0, |_| {});
+        let (mut gyro, mut tail, mut differential) = (Vec::new(), Vec::new(), Vec::new());
+        let mut latest_gyro = 0.0;
+        f.run_for(40.0, |f| {
+            // The gyro as the pilot gets it (HIL_SENSOR of the last sample).
+            latest_gyro = f.pilot.estimate().rates_body.z;
+            gyro.push(latest_gyro);
+            tail.push(f64::from(f.last_controls[3]));
+            differential.push(f64::from(f.last_controls[0] - f.last_controls[1]));
+        });
+        (f, gyro, tail, differential)
+    };
+    let (f, gyro, tail_on, diff_on) = run(2.0);
+    let wet = f.sim.flight.model.reduced.wet_frequencies(1.2);
+    let mode_hz = wet.0[0] / std::f64::consts::TAU;
+    let (_, _, tail_off, diff_off) = run(0.0);
+    let band = |x: &[f64]| {
+        (-10..=10)
+            .map(|k| amplitude_at(x, mode_hz + 0.05 * f64::from(k)))
+            .fold(0.0, f64::max)
+    };
+    let (g, t_on, t_off, d_on, d_off) = (
+        band(&gyro),
+        band(&tail_on),
+        band(&tail_off),
+        band(&diff_on),
+        band(&diff_off),
+    );
+    let floor = |x: &[f64]| {
+        (-10..=10)
+            .map(|k| amplitude_at(x, 0.7 * mode_hz + 0.05 * f64::from(k)))
+            .fold(0.0, f64::max)
+    };
+    println!(
+        "at {:.2} Hz: tail {:.2e} / {:.2e}, differential {:.2e} / {:.2e} (filter off / on)",
+        0.7 * mode_hz,
+        floor(&tail_off),
+        floor(&tail_on),
+        floor(&diff_off),
+        floor(&diff_on)
+    );
+    println!(
+        "first wet mode {mode_hz:.2} Hz: gyro z {:.2e} rad/s there; tail output {t_off:.2e} without \
+         the filter, {t_on:.2e} with it (×{:.3}); differential {d_off:.2e} → {d_on:.2e} (×{:.3})",
+        g,
+        t_on / t_off,
+        d_on / d_off
+    );
+    // The filter alone takes the gyro's share down ×17 at the mode; what is
+    // left is broadband (the 10 Hz GPS corrections stepping the position
+    // and velocity estimate), as high at 0.7 f as at the mode: with the
+    // filter the mode no longer stands out of it.
+    assert!(t_on < 0.5 * t_off && d_on < 0.5 * d_off);
+    assert!(t_on <= floor(&tail_on) && d_on <= floor(&diff_on));
+}

@@ -245,6 +245,13 @@ pub struct Controller {
     plant: Plant,
     allocator: Allocator,
     gyro_z: LowPass2,
+    /// The same low-pass on the estimated velocity (north, east, down): the
+    /// estimator follows the IMU's mount, which rides the hull's vibration.
+    velocity_filter: [LowPass2; 3],
+    /// And on the attitude quaternion's components (kept on one side of
+    /// the double cover so they are continuous), renormalised.
+    attitude_filter: [LowPass2; 4],
+    last_q: Option<nalgebra::Quaternion<f64>>,
     /// Yaw rate from the filtered gyro, less the estimated bias.
     yaw_rate: f64,
     speed_integral: f64,
@@ -271,6 +278,9 @@ impl Controller {
             plant: Plant::new(airframe, home_altitude_m),
             allocator: Allocator::new(airframe),
             gyro_z: LowPass2::new(sample_hz, cutoff_hz),
+            velocity_filter: [LowPass2::new(sample_hz, cutoff_hz); 3],
+            attitude_filter: [LowPass2::new(sample_hz, cutoff_hz); 4],
+            last_q: None,
             yaw_rate: 0.0,
             speed_integral: 0.0,
             climb_integral: 0.0,
@@ -294,6 +304,12 @@ impl Controller {
     pub fn gyro(&mut self, yaw_rate: f64, cutoff_hz: f64) {
         self.gyro_z.set_cutoff(cutoff_hz);
         self.yaw_rate = self.gyro_z.apply(yaw_rate);
+    }
+
+    /// The yaw acceleration the heading loop plans to brake with at a
+    /// tilt, rad/s².
+    pub fn planned_yaw_accel(&self, tilt: f64) -> f64 {
+        YAW_BRAKE_SHARE * self.allocator.yaw_authority(tilt) / self.plant.inertia_z
     }
 
     /// The filtered yaw rate, rad/s.
@@ -327,10 +343,35 @@ impl Controller {
     ) -> ControlOutput {
         let g = gains.capped(&self.plant);
         let plant = self.plant;
+        let mut velocity = nav.velocity;
+        for (v, f) in velocity.iter_mut().zip(&mut self.velocity_filter) {
+            f.set_cutoff(gains.gyro_cutoff_hz);
+            *v = f.apply(*v);
+        }
+        let mut q = *nav.attitude.quaternion();
+        if self.last_q.is_some_and(|last| last.dot(&q) < 0.0) {
+            q = -q;
+        }
+        self.last_q = Some(q);
+        let mut filtered = q;
+        for (c, f) in filtered.coords.iter_mut().zip(&mut self.attitude_filter) {
+            f.set_cutoff(gains.gyro_cutoff_hz);
+            *c = f.apply(*c);
+        }
+        let attitude = if filtered.norm() > 1e-6 {
+            UnitQuaternion::from_quaternion(filtered)
+        } else {
+            nav.attitude
+        };
+        let nav = &Navigation {
+            attitude,
+            velocity,
+            ..*nav
+        };
         let psi = nav.heading();
         let along = Vector2::new(psi.cos(), psi.sin());
         let wind = nav.wind_ne.unwrap_or_else(Vector2::zeros);
-        let v_ground = nav.velocity.xy();
+        let v_ground = velocity.xy();
         let sp_v = finite2(sp.velocity_ne);
 
         // Heading: along the air velocity the setpoint needs.
@@ -363,7 +404,7 @@ impl Controller {
 
         // Yaw: rate limited to what half the authority can stop from.
         let authority = self.allocator.yaw_authority(self.allocator.tilt());
-        let brake = YAW_BRAKE_SHARE * authority / plant.inertia_z;
+        let brake = self.planned_yaw_accel(self.allocator.tilt());
         let err = wrap_pi(heading_sp - psi);
         let rate_sp = sqrt_controller(err, g.yaw_p, brake).clamp(-g.yaw_rate_max, g.yaw_rate_max);
         let rate_err = rate_sp - self.yaw_rate;
@@ -375,9 +416,7 @@ impl Controller {
         // added masses and the air velocity. Cancelling the potential-flow
         // part leaves the fins' stabilising moment.
         let wind3 = Vector3::new(wind.x, wind.y, 0.0);
-        let air_body = nav
-            .attitude
-            .inverse_transform_vector(&(nav.velocity - wind3));
+        let air_body = nav.attitude.inverse_transform_vector(&(velocity - wind3));
         let munk = plant.munk * air_body.x * air_body.y;
         let yaw_moment = plant.inertia_z * yaw_accel + finite(munk);
 
@@ -415,7 +454,7 @@ impl Controller {
             Vertical::Climb(c) => finite(c),
         }
         .clamp(-sink_max, climb_max);
-        let climb_err = climb_sp + nav.velocity.z;
+        let climb_err = climb_sp + velocity.z;
         let accel_up = g.climb_p * climb_err + self.climb_integral;
 
         // Forces in NED, then in body axes (the pitch of the pendulum swing

@@ -81,10 +81,12 @@ pub struct Context<'a> {
     pub home_alt_msl: f64,
     pub params: &'a Params,
     pub plan: &'a Plan,
-    /// The controllers' braking authority: forward acceleration, m/s², and
-    /// the largest yaw rate, rad/s (for turn radii).
+    /// The controllers' braking authority: forward acceleration, m/s², the
+    /// largest yaw rate, rad/s, and the yaw acceleration the heading loop
+    /// plans with, rad/s² (for turn radii).
     pub brake_accel: f64,
     pub yaw_rate_max: f64,
+    pub yaw_accel: f64,
     /// Hull length, m: a ship cannot put its centre more precisely than
     /// about half its length, the circle it swings through as it turns
     /// about its pivot point, so arrival at home and holds counts within
@@ -625,15 +627,20 @@ fn step_item(
             let stops = hold_s > 0.0 || next.is_none();
             let mut radius = ctx.acceptance(item);
             if !stops && let Some(n) = next.and_then(|n| ctx.plan.items.get(n)) {
-                // Begin the turn onto the next leg where a turn at the
-                // largest yaw rate joins it: R tan(Δχ/2), R = V/r_max, at
-                // most half the leg.
+                // Begin the turn onto the next leg where a turn joins it:
+                // R tan(Δχ/2), R = V/r, at most half the leg. The rate r is
+                // the lesser of AS_YAWR_MAX and the peak of a turn through
+                // Δχ at the planned yaw acceleration α, √(α Δχ): a big ship
+                // turns wide and must start early.
                 let after = ctx.item_position(n);
                 let leg_in = (target - Vector3::new(from.x, from.y, target.z)).xy();
                 let leg_out = (after - target).xy();
                 if leg_in.norm() > 1.0 && leg_out.norm() > 1.0 {
                     let turn = wrap_pi(leg_out.y.atan2(leg_out.x) - leg_in.y.atan2(leg_in.x));
-                    let r = cruise / ctx.yaw_rate_max.max(1e-3);
+                    let rate = ctx
+                        .yaw_rate_max
+                        .min((ctx.yaw_accel.max(0.0) * turn.abs()).sqrt());
+                    let r = cruise / rate.max(1e-3);
                     let anticipation = (r * (0.5 * turn.abs()).tan()).min(0.5 * leg_in.norm());
                     radius = radius.max(anticipation.min(0.5 * leg_out.norm()));
                 }

@@ -352,6 +352,7 @@ impl Pilot {
             plan,
             brake_accel,
             yaw_rate_max: gains.yaw_rate_max,
+            yaw_accel: self.controller.planned_yaw_accel(0.0),
             hull_length: plant.length,
         };
         if let Some((kind, speed)) = self.commander.take_speed() {
