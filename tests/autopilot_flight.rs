@@ -5,6 +5,8 @@
 //! ground station would send them. Ground truth (`sim.flight.state`) is read
 //! only by the assertions.
 
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::time::Duration;
 
 use dirigible::autopilot::params::{Params, Value};
@@ -25,6 +27,34 @@ use mavlink::dialects::common::{
     MavMissionResult, MavMissionType, MavType, MissionState,
 };
 use nalgebra::{Vector2, Vector3};
+
+// --- Allocation counting, per thread, so parallel tests do not interfere.
+
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller upholds `alloc`'s contract.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller upholds `dealloc`'s contract.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
 
 const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
 const GCS: Sender = Sender {
@@ -80,6 +110,8 @@ struct Flight {
     gcs_alive: bool,
     last_controls: [f32; 16],
     armed: bool,
+    /// Heap allocations made inside `Pilot::update`.
+    update_allocations: u64,
 }
 
 impl Flight {
@@ -112,6 +144,7 @@ impl Flight {
             gcs_alive: true,
             last_controls: [0.0; 16],
             armed: false,
+            update_allocations: 0,
         }
     }
 
@@ -127,10 +160,12 @@ impl Flight {
         let (v, a) = power(&self.sim, &self.last_controls, self.armed);
         self.pilot.power(v, a);
         self.now = Duration::from_micros(frame.time_us);
+        let before = allocations();
         let c = self
             .pilot
             .update(self.now, &mut self.services, &mut self.out);
-        if self.gcs_alive && frame.time_us % 1_000_000 == 0 {
+        self.update_allocations += allocations() - before;
+        if self.gcs_alive && frame.time_us.is_multiple_of(1_000_000) {
             let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 mavtype: MavType::MAV_TYPE_GCS,
                 ..HEARTBEAT_DATA::DEFAULT
@@ -280,6 +315,8 @@ fn item(
         command,
         target_system: 1,
         target_component: 1,
+        // MAVSDK's frame for mission items (`mission_impl.cpp`).
+        #[allow(deprecated)]
         frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
         current: u8::from(seq == 0),
         autocontinue: 1,
@@ -333,6 +370,13 @@ fn takes_off_holds_and_lands() {
     assert!(lo > 18.0 && hi < 22.0);
     assert!(landed_after.is_some(), "disarmed after landing");
     assert!(touchdown_speed.expect("touched down") < 0.5);
+    // Status texts (armed, takeoff, landing, disarmed) are the only
+    // allocations of the whole flight: one or two each.
+    println!(
+        "allocations in Pilot::update over the flight: {}",
+        f.update_allocations
+    );
+    assert!(f.update_allocations <= 12);
     assert_eq!(f.pilot.status().landed, LandedState::OnGround);
 }
 
@@ -445,7 +489,7 @@ fn fly_patrol(
                 let lap = usize::from(f.reached.len() > 5);
                 worst[lap] = worst[lap].max(off_square(f.truth_position().xy()));
             }
-            if f.sim.time_us % 100_000 == 0 {
+            if f.sim.time_us.is_multiple_of(100_000) {
                 errors.add(f);
             }
         },
@@ -504,16 +548,7 @@ fn keeps_station_in_a_turbulent_wind() {
         &[],
     );
     f.arm();
-    let mut trace = |f: &Flight| {};
-    assert_eq!(
-        f.request(Request::Takeoff {
-            alt_msl_m: HOME.2 + 20.0
-        }),
-        Outcome::Accepted
-    );
-    f.run_until(120.0, &mut trace, |f| {
-        f.pilot.status().mode == Px4Mode::HOLD
-    });
+    f.takeoff(20.0);
     let point = GeoPoint {
         alt_msl_m: HOME.2 + 20.0,
         ..home()
@@ -526,7 +561,7 @@ fn keeps_station_in_a_turbulent_wind() {
         }),
         Outcome::Accepted
     );
-    f.run_for(60.0, |f| {});
+    f.run_for(60.0, |_| {});
     let mut worst = 0.0f64;
     let mut distances = Vec::new();
     let mut heading_into_wind = Vec::new();

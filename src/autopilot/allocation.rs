@@ -201,7 +201,8 @@ impl Allocator {
         dt: f64,
     ) -> Allocation {
         let mut controls = [0.0f32; 16];
-        let limit = self.tilt_limit(tilt_limit_rad);
+        let thrust_max = finite(thrust_max).clamp(0.0, 1.0);
+        let limit = self.tilt_limit(finite(tilt_limit_rad));
         let reversible = self.mains.iter().all(|m| m.reversible);
         let total = self.main_thrust() * thrust_max.clamp(0.0, 1.0);
         let (fx, fup) = (finite(demand.force_x), finite(demand.force_up));
@@ -246,7 +247,7 @@ impl Allocator {
             }
         }
         if let Some(servo) = self.servo {
-            let step = servo.rate_rad_s * dt.max(0.0);
+            let step = servo.rate_rad_s * finite(dt).max(0.0);
             self.tilt += (self.target - self.tilt).clamp(-step, step);
             controls[servo.channel] = (self.target / servo.max_rad).clamp(-1.0, 1.0) as f32;
         }
@@ -390,4 +391,191 @@ fn motor_range(m: &Main, thrust_max: f64) -> (f64, f64) {
 /// NaN and infinities (a bad gain, a diverged estimate) ask for nothing.
 fn finite(x: f64) -> f64 {
     if x.is_finite() { x } else { 0.0 }
+}
+
+/// Airframes for the flight code's unit tests.
+#[cfg(test)]
+pub(crate) mod testing {
+    use nalgebra::{DMatrix, Vector3};
+
+    use crate::config::{AeroSpec, GroundSpec};
+    use crate::model::airframe::{Airframe, MountPoint, Strip, Thruster, TiltServo};
+
+    fn mount(p: [f64; 3]) -> MountPoint {
+        MountPoint {
+            position: Vector3::from(p),
+            translation: DMatrix::zeros(3, 0),
+            rotation: DMatrix::zeros(3, 0),
+        }
+    }
+
+    fn thruster(channel: usize, p: [f64; 3], d: [f64; 3], max: f64, tilt: bool) -> Thruster {
+        Thruster {
+            name: format!("t{channel}"),
+            channel,
+            point: mount(p),
+            direction: Vector3::from(d),
+            max_thrust: max,
+            reversible: true,
+            time_constant: 0.05,
+            torque_per_thrust: 0.0,
+            tilt: tilt.then(|| (0, Vector3::y())),
+        }
+    }
+
+    /// The cloudship's actuators (PX4 airframe 2507) about its CG, and a
+    /// 4.7 m × 1.6 m hull in ten strips.
+    pub fn cloudship() -> Airframe {
+        let strips = (0..10)
+            .map(|i| {
+                let x = -2.35 + 0.47 * (f64::from(i) + 0.5);
+                let r = 0.8 * (1.0 - (x / 2.35).powi(2)).sqrt();
+                Strip {
+                    point: mount([x, 0.0, 0.0]),
+                    length: 0.47,
+                    diameter: 2.0 * r,
+                }
+            })
+            .collect();
+        Airframe {
+            strips,
+            fins: Vec::new(),
+            thrusters: vec![
+                thruster(0, [0.6, 0.45, 0.6], [1.0, 0.0, 0.0], 15.887, true),
+                thruster(1, [0.6, -0.45, 0.6], [1.0, 0.0, 0.0], 15.887, true),
+                thruster(3, [-1.6, 0.0, 0.6], [0.0, -1.0, 0.0], 2.354, false),
+            ],
+            tilt_servos: vec![TiltServo {
+                channel: 2,
+                max_rad: 135f64.to_radians(),
+                rate_rad_s: 180f64.to_radians(),
+            }],
+            contacts: Vec::new(),
+            aero: AeroSpec::default(),
+            ground: GroundSpec::default(),
+            sensors: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testing::cloudship;
+    use super::*;
+
+    /// Runs the allocator long enough for the servo to arrive.
+    fn settle(a: &mut Allocator, d: &Demand) -> Allocation {
+        let mut out = a.allocate(d, 135f64.to_radians(), 1.0, 0.004);
+        for _ in 0..500 {
+            out = a.allocate(d, 135f64.to_radians(), 1.0, 0.004);
+        }
+        out
+    }
+
+    /// The body force and yaw moment the outputs make with the servo at
+    /// `tilt`.
+    fn effect(airframe: &Airframe, controls: &[f32; 16], tilt: f64) -> (f64, f64, f64) {
+        let (mut fx, mut fup, mut mz) = (0.0, 0.0, 0.0);
+        for t in &airframe.thrusters {
+            let mut d = t.direction;
+            if t.tilt.is_some() {
+                d = Rotation3::from_axis_angle(&Vector3::y_axis(), tilt) * d;
+            }
+            let f = d * f64::from(controls[t.channel]) * t.max_thrust;
+            fx += f.x;
+            fup -= f.z;
+            mz += t.point.position.cross(&f).z;
+        }
+        (fx, fup, mz)
+    }
+
+    #[test]
+    fn thrust_vector_gives_the_forward_and_upward_force() {
+        let airframe = cloudship();
+        let mut a = Allocator::new(&airframe);
+        for (fx, fup) in [(0.0, 3.3), (5.0, 3.3), (-4.0, 2.0), (8.0, -1.0)] {
+            let d = Demand {
+                force_x: fx,
+                force_up: fup,
+                yaw_moment: 0.0,
+            };
+            let out = settle(&mut a, &d);
+            let (gx, gup, gm) = effect(&airframe, &out.controls, a.tilt());
+            assert!(
+                (gx - fx).abs() < 1e-6 && (gup - fup).abs() < 1e-6,
+                "{fx} {fup}: {gx} {gup}"
+            );
+            assert!(gm.abs() < 1e-6);
+            // The servo output is the tilt over its range.
+            assert!((f64::from(out.controls[2]) * 135f64.to_radians() - a.tilt()).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn yaw_goes_to_the_tail_in_a_hover_and_is_shared_in_forward_flight() {
+        let airframe = cloudship();
+        let mut a = Allocator::new(&airframe);
+        // Hover: the thrust is vertical, so differential thrust has no arm.
+        let hover = Demand {
+            force_x: 0.0,
+            force_up: 3.3,
+            yaw_moment: 1.0,
+        };
+        let out = settle(&mut a, &hover);
+        let (_, _, m) = effect(&airframe, &out.controls, a.tilt());
+        assert!((m - 1.0).abs() < 1e-6);
+        assert!((out.controls[0] - out.controls[1]).abs() < 1e-6);
+        // Cruise: both, least-squares over normalised outputs.
+        let cruise = Demand {
+            force_x: 6.0,
+            force_up: 1.0,
+            yaw_moment: 3.0,
+        };
+        let out = settle(&mut a, &cruise);
+        let (fx, _, m) = effect(&airframe, &out.controls, a.tilt());
+        assert!((m - 3.0).abs() < 1e-6 && (fx - 6.0).abs() < 1e-6);
+        assert!(out.controls[3] != 0.0 && out.controls[0] != out.controls[1]);
+    }
+
+    #[test]
+    fn saturation_keeps_the_common_thrust_and_says_what_it_made() {
+        let airframe = cloudship();
+        let mut a = Allocator::new(&airframe);
+        let d = Demand {
+            force_x: 25.0,
+            force_up: 0.0,
+            yaw_moment: 100.0,
+        };
+        let out = settle(&mut a, &d);
+        let (fx, _, m) = effect(&airframe, &out.controls, a.tilt());
+        assert!((fx - 25.0).abs() < 1e-6, "the forward force is kept: {fx}");
+        assert!((m - out.yaw_moment).abs() < 1e-6 && m < 100.0);
+        assert!(out.controls.iter().all(|c| c.abs() <= 1.0));
+        // More force than the motors have.
+        let out = settle(
+            &mut a,
+            &Demand {
+                force_x: 100.0,
+                force_up: 0.0,
+                yaw_moment: 0.0,
+            },
+        );
+        assert!(out.force_saturated && (out.thrust_fraction - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn non_finite_demands_ask_for_nothing() {
+        let mut a = Allocator::new(&cloudship());
+        let out = a.allocate(
+            &Demand {
+                force_x: f64::NAN,
+                force_up: f64::INFINITY,
+                yaw_moment: f64::NAN,
+            },
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+        );
+        assert!(out.controls.iter().all(|c| c.is_finite() && c.abs() <= 1.0));
+    }
 }

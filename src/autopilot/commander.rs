@@ -462,7 +462,10 @@ pub fn prearm_failure(s: &Situation) -> Option<&'static str> {
         Some("GPS fix too low")
     } else if !s.estimator_healthy {
         Some("estimator not ready")
-    } else if s.battery.is_some_and(|r| !(r > s.battery_low_thr)) {
+    } else if s
+        .battery
+        .is_some_and(|r| r.is_nan() || r <= s.battery_low_thr)
+    {
         Some("battery low")
     } else {
         None

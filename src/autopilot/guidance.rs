@@ -604,7 +604,7 @@ fn step_item(
     events: &mut Vec<Event>,
 ) -> Option<Setpoint> {
     use MavCmd::*;
-    let seq = m.current() as u16;
+    let seq = m.current();
     let here = ctx.nav.position;
     let advance = |m: &mut MissionRunner, from: Option<Vector3<f64>>| {
         let next = m.current + 1;
@@ -684,7 +684,8 @@ fn step_item(
             } else {
                 ctx.f("NAV_LOITER_RAD")
             };
-            let clockwise = !(p3 < 0.0);
+            // NaN (no direction given) turns clockwise, as a positive radius.
+            let clockwise = p3.is_nan() || p3 >= 0.0;
             let turns = f64::from(item.params[0]);
             let turns = if turns.is_finite() {
                 turns.max(0.0)
@@ -1009,5 +1010,208 @@ fn return_home(ctx: &Context, r: &mut Return, cruise: f64) -> (Setpoint, bool) {
             let (sp, down) = l.update(ctx);
             (sp, down)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::autopilot::mission::MissionStore;
+    use mavlink::dialects::common::MavCmd::*;
+    use nalgebra::UnitQuaternion;
+
+    const ORIGIN: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
+
+    fn frame() -> LocalFrame {
+        LocalFrame::new(Geodetic::from_degrees(ORIGIN.0, ORIGIN.1, ORIGIN.2))
+    }
+
+    fn nav_at(n: f64, e: f64, down: f64) -> Navigation {
+        Navigation {
+            attitude: UnitQuaternion::identity(),
+            position: Vector3::new(n, e, down),
+            velocity: Vector3::zeros(),
+            wind_ne: None,
+            yaw_rate: 0.0,
+        }
+    }
+
+    fn ctx<'a>(
+        now_s: f64,
+        nav: &'a Navigation,
+        frame: &'a LocalFrame,
+        params: &'a Params,
+        plan: &'a Plan,
+    ) -> Context<'a> {
+        Context {
+            now: Duration::from_secs_f64(now_s),
+            nav,
+            frame,
+            home: Vector3::zeros(),
+            home_alt_msl: ORIGIN.2,
+            params,
+            plan,
+            brake_accel: 1.0,
+            yaw_rate_max: 0.35,
+            yaw_accel: 0.7,
+            hull_length: 4.7,
+        }
+    }
+
+    /// An item `n`, `e` metres from the origin, `z` above it.
+    fn at(command: MavCmd, params: [f32; 4], n: f64, e: f64, z: f32) -> MissionItem {
+        let g = frame().ned_to_geodetic(&Vector3::new(n, e, 0.0));
+        MissionItem {
+            command,
+            frame: ItemFrame::GlobalRelativeAlt,
+            autocontinue: true,
+            params,
+            x: (g.lat_deg() * 1e7).round() as i32,
+            y: (g.lon_deg() * 1e7).round() as i32,
+            z,
+        }
+    }
+
+    fn plain(command: MavCmd, params: [f32; 4]) -> MissionItem {
+        MissionItem {
+            command,
+            frame: ItemFrame::Mission,
+            autocontinue: true,
+            params,
+            x: 0,
+            y: 0,
+            z: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_leg_is_followed_back_onto_its_line() {
+        let (f, p, plan) = (frame(), Params::default(), Plan::default());
+        // 10 m east of a northbound leg: the velocity turns back west.
+        let nav = nav_at(50.0, 10.0, -20.0);
+        let c = ctx(0.0, &nav, &f, &p, &plan);
+        let sp = fly_to(
+            &c,
+            Vector2::zeros(),
+            &Vector3::new(100.0, 0.0, -20.0),
+            4.0,
+            false,
+            None,
+        );
+        assert!(sp.velocity_ne.x > 0.0 && sp.velocity_ne.y < 0.0);
+        assert!((sp.velocity_ne.norm() - 4.0).abs() < 1e-9);
+        // On the line, straight along it; and slowing to stop at its end.
+        let nav = nav_at(98.0, 0.0, -20.0);
+        let c = ctx(0.0, &nav, &f, &p, &plan);
+        let sp = fly_to(
+            &c,
+            Vector2::zeros(),
+            &Vector3::new(100.0, 0.0, -20.0),
+            4.0,
+            true,
+            None,
+        );
+        assert!(sp.velocity_ne.y.abs() < 1e-9 && sp.velocity_ne.x < 1.0);
+    }
+
+    /// Runs a mission with the ship sitting at `nav` for `steps` seconds.
+    fn run(plan: &Plan, nav: &Navigation, steps: usize) -> (Guidance, Vec<Event>) {
+        let (f, p) = (frame(), Params::default());
+        let mut g = Guidance::new();
+        let mut events = Vec::new();
+        g.mission_start(&ctx(0.0, nav, &f, &p, plan), None);
+        for i in 0..steps {
+            let c = ctx(i as f64, nav, &f, &p, plan);
+            assert!(g.update(&c, &mut events).is_some());
+        }
+        (g, events)
+    }
+
+    #[test]
+    fn do_jump_repeats_its_count_then_goes_on() {
+        // A waypoint where the ship is, and a jump back to it twice.
+        let store = MissionStore::with_mission(vec![
+            at(MAV_CMD_NAV_WAYPOINT, [0.0; 4], 0.0, 0.0, 20.0),
+            plain(MAV_CMD_DO_JUMP, [0.0, 2.0, 0.0, 0.0]),
+        ]);
+        let plan = store.mission();
+        let (g, events) = run(plan, &nav_at(0.0, 0.0, -20.0), 10);
+        assert_eq!(events, [Event::Reached(0); 3]);
+        assert!(g.mission().finished());
+        let (seq, state) = g.mission_status(plan, true);
+        assert_eq!((seq, state), (1, MissionState::MISSION_STATE_COMPLETE));
+    }
+
+    #[test]
+    fn a_jump_onto_itself_nan_altitudes_and_empty_plans_do_not_hang() {
+        // Forever onto itself: bounded work per update, never finishing.
+        let store =
+            MissionStore::with_mission(vec![plain(MAV_CMD_DO_JUMP, [0.0, 1.0e9, 0.0, 0.0])]);
+        let (g, events) = run(store.mission(), &nav_at(0.0, 0.0, -20.0), 5);
+        assert!(events.is_empty() && !g.mission().finished());
+        // Three times onto itself, then done.
+        let store = MissionStore::with_mission(vec![plain(MAV_CMD_DO_JUMP, [0.0, 3.0, 0.0, 0.0])]);
+        let (g, _) = run(store.mission(), &nav_at(0.0, 0.0, -20.0), 2);
+        assert!(g.mission().finished());
+        // A waypoint with no altitude is flown at this height.
+        let store = MissionStore::with_mission(vec![at(
+            MAV_CMD_NAV_WAYPOINT,
+            [f32::NAN; 4],
+            50.0,
+            0.0,
+            f32::NAN,
+        )]);
+        let (f, p) = (frame(), Params::default());
+        let nav = nav_at(0.0, 0.0, -12.0);
+        let mut g = Guidance::new();
+        let c = ctx(0.0, &nav, &f, &p, store.mission());
+        g.mission_start(&c, None);
+        let sp = g.update(&c, &mut Vec::new()).expect("a setpoint");
+        assert_eq!(sp.vertical, Vertical::Down(-12.0));
+        assert!(sp.velocity_ne.x > 0.0);
+        // No mission: a hold where it is.
+        let empty = Plan::default();
+        let (g, events) = run(&empty, &nav, 3);
+        assert!(events.is_empty() && g.mission().finished());
+        assert_eq!(
+            g.mission_status(&empty, true).1,
+            MissionState::MISSION_STATE_NO_MISSION
+        );
+    }
+
+    #[test]
+    fn touch_down_is_two_seconds_without_vertical_motion_low_down() {
+        let (f, p, plan) = (frame(), Params::default(), Plan::default());
+        let mut landing = Landing::at(Vector2::zeros());
+        // Sinking at the landing speed: no touch-down.
+        let mut nav = nav_at(0.0, 0.0, -2.0);
+        nav.velocity.z = 0.25;
+        for i in 0..50 {
+            let (sp, down) = landing.update(&ctx(f64::from(i) * 0.1, &nav, &f, &p, &plan));
+            assert!(!down);
+            assert_eq!(sp.vertical, Vertical::Climb(-0.25));
+        }
+        // High up and still (a hover): no touch-down either.
+        let still_high = nav_at(0.0, 0.0, -8.0);
+        for i in 50..100 {
+            assert!(
+                !landing
+                    .update(&ctx(f64::from(i) * 0.1, &still_high, &f, &p, &plan))
+                    .1
+            );
+        }
+        // Low and still: down after 2 s, reported once.
+        let ground = nav_at(0.0, 0.0, -0.3);
+        let mut reports = Vec::new();
+        for i in 100..140 {
+            if landing
+                .update(&ctx(f64::from(i) * 0.1, &ground, &f, &p, &plan))
+                .1
+            {
+                reports.push(i);
+            }
+        }
+        assert_eq!(reports, [120]);
+        assert!(landing.touched_down);
     }
 }
