@@ -892,3 +892,116 @@ fn the_gyro_filter_keeps_the_first_hull_mode_out_of_the_thrusters() {
     assert!(t_on < 0.5 * t_off && d_on < 0.5 * d_off);
     assert!(t_on <= floor(&tail_on) && d_on <= floor(&diff_on));
 }
+
+/// Nonsense in every input: NaN and infinite sensor values, a GPS fix at
+/// an impossible latitude, a power reading of NaN, requests with NaN
+/// targets, unknown modes and items out of range, and a mission the
+/// protocol lets through that loops forever, in every mode. The pilot never
+/// panics and its outputs stay finite and in range. (Items the mission
+/// protocol refuses, jumps onto themselves, NaN altitudes, are guidance's
+/// unit tests.)
+#[test]
+fn nonsense_inputs_never_panic() {
+    use mavlink::dialects::common::{HIL_GPS_DATA, HIL_SENSOR_DATA, HilSensorUpdatedFlags};
+    let mut f = Flight::new("cloudship", "", &[]);
+    f.arm();
+    f.takeoff(5.0);
+    let nan = f32::NAN;
+    let mission = [
+        item(
+            0,
+            MavCmd::MAV_CMD_DO_JUMP,
+            [1.0, 1.0e6, 0.0, 0.0],
+            None,
+            0.0,
+        ),
+        item(
+            1,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            [0.0, 0.0, 0.0, nan],
+            Some((10.0, 0.0)),
+            5.0,
+        ),
+        item(
+            2,
+            MavCmd::MAV_CMD_NAV_LOITER_TURNS,
+            [1.0, 0.0, 0.0, nan],
+            Some((0.0, 10.0)),
+            5.0,
+        ),
+        item(
+            3,
+            MavCmd::MAV_CMD_DO_JUMP,
+            [0.0, 1.0e6, 0.0, 0.0],
+            None,
+            0.0,
+        ),
+        item(4, MavCmd::MAV_CMD_NAV_LAND, [0.0, 0.0, 0.0, nan], None, nan),
+    ];
+    f.upload(&mission, MavMissionType::MAV_MISSION_TYPE_MISSION);
+    let bad = GeoPoint {
+        lat_deg: f64::NAN,
+        lon_deg: 8.5,
+        alt_msl_m: f64::INFINITY,
+    };
+    let requests = [
+        Request::SetMode(Px4Mode::MISSION),
+        Request::Takeoff {
+            alt_msl_m: f64::NAN,
+        },
+        Request::Reposition {
+            target: bad,
+            speed_mps: Some(f32::NAN),
+            yaw_deg: Some(f32::INFINITY),
+        },
+        Request::MissionStart { first: 3, last: 0 },
+        Request::SetMissionCurrent(60_000),
+        Request::ChangeSpeed {
+            kind: dirigible::autopilot::SpeedKind::Ground,
+            speed_mps: Some(f32::NAN),
+        },
+        Request::SetHome {
+            position: Some(bad),
+        },
+        Request::SetMode(Px4Mode::new(200, 200)),
+        Request::ReturnToLaunch,
+        Request::Land,
+    ];
+    let sensor = HIL_SENSOR_DATA {
+        xacc: f32::NAN,
+        zgyro: f32::INFINITY,
+        abs_pressure: f32::NAN,
+        diff_pressure: f32::NEG_INFINITY,
+        fields_updated: HilSensorUpdatedFlags::from_bits_truncate(0x1FFF),
+        ..HIL_SENSOR_DATA::DEFAULT
+    };
+    let gps = HIL_GPS_DATA {
+        fix_type: 3,
+        lat: i32::MAX,
+        eph: 0,
+        satellites_visible: 20,
+        ..HIL_GPS_DATA::DEFAULT
+    };
+    for r in requests {
+        assert!(!matches!(f.request(r), Outcome::Unsupported));
+        for i in 0..250u64 {
+            f.step();
+            if i % 50 == 0 {
+                f.pilot.sensor(&HIL_SENSOR_DATA {
+                    time_usec: f.sim.time_us,
+                    ..sensor.clone()
+                });
+                f.pilot.gps(&HIL_GPS_DATA {
+                    time_usec: f.sim.time_us,
+                    ..gps.clone()
+                });
+                f.pilot.power(f32::NAN, f32::INFINITY);
+            }
+            assert!(
+                f.last_controls
+                    .iter()
+                    .all(|c| c.is_finite() && c.abs() <= 1.0)
+            );
+        }
+    }
+}

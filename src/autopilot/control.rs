@@ -259,7 +259,6 @@ pub struct Controller {
     yaw_integral: f64,
     heading: Option<f64>,
     heading_from_air: bool,
-    last: Option<Allocation>,
 }
 
 /// What the controllers did, for telemetry and tests.
@@ -287,7 +286,6 @@ impl Controller {
             yaw_integral: 0.0,
             heading: None,
             heading_from_air: false,
-            last: None,
         }
     }
 
@@ -329,7 +327,6 @@ impl Controller {
     /// All outputs off.
     pub fn idle(&mut self) -> [f32; 16] {
         self.reset();
-        self.last = None;
         self.allocator.idle()
     }
 
@@ -492,7 +489,6 @@ impl Controller {
             self.yaw_integral =
                 finite(self.yaw_integral + g.yaw_rate_i * rate_err * dt).clamp(-limit, limit);
         }
-        self.last = Some(allocation);
         ControlOutput {
             allocation,
             heading_sp,

@@ -60,8 +60,8 @@ pub struct Pilot {
     plan_items: usize,
     battery_level: BatteryLevel,
     fence_breach: Option<fence::Breach>,
-    /// The last actuator controls sent.
-    controls: [f32; 16],
+    /// Armed at the last control period (home is set on arming).
+    was_armed: bool,
 }
 
 impl Pilot {
@@ -92,7 +92,7 @@ impl Pilot {
             plan_items: 0,
             battery_level: BatteryLevel::Ok,
             fence_breach: None,
-            controls: [0.0; 16],
+            was_armed: false,
         }
     }
 
@@ -213,7 +213,8 @@ impl Pilot {
         for (severity, text) in self.commander.drain_texts() {
             services.status_text(severity, &text);
         }
-        self.controls = if self.commander.armed {
+        // Disarmed, every output is zero (PX4 `PWMSim`: disarmed values).
+        let controls = if self.commander.armed {
             controls
         } else {
             [0.0; 16]
@@ -226,7 +227,7 @@ impl Pilot {
         HIL_ACTUATOR_CONTROLS_DATA {
             time_usec: now.as_micros() as u64,
             flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
-            controls: self.controls,
+            controls,
             mode,
         }
     }
@@ -425,9 +426,12 @@ impl Pilot {
         self.commander.update_landed(height, wants_up, landing);
         self.commander
             .auto_disarm(now, self.params.float("COM_DISARM_LAND"));
-        if self.commander.armed && self.status.home.is_none() {
+        // PX4 sets home where the vehicle arms (`HomePosition::update`,
+        // on the arming transition), and at the first fix before that.
+        if self.commander.armed && (!self.was_armed || self.status.home.is_none()) {
             self.set_home(None);
         }
+        self.was_armed = self.commander.armed;
         if let Some(p) = home_request {
             self.set_home(p);
         }
