@@ -31,6 +31,27 @@
 //! (motor lag τ), each loop's bandwidth is capped at 1/(4τ) (integral gain
 //! by the square of the same factor, keeping the PI zero at the same
 //! fraction of the crossover) so the loop keeps its phase margin.
+//!
+//! The hull's Munk moment, −(m₂ − m₁) u v, turns it broadside to the air
+//! and is fed forward from the added masses and the estimated air velocity;
+//! the loops read the gyro, velocity and attitude through the same
+//! IMU_GYRO_CUTOFF low-pass ([`LowPass2`]), which keeps the first wet hull
+//! mode (8.3 Hz on the cloudship) out of the thrusters.
+//!
+//! Default gains (`params.rs`), for the cloudship's reference inertia:
+//! - AS_YAWR_P 4 /s: the yaw-rate crossover (0.64 Hz) is 13× below the
+//!   first wet mode, 3× below the 2 Hz filter (which costs 27° of phase
+//!   there) and 5× below the motors' 20 rad/s. Together with AS_YAW_P 1 /s
+//!   it gives the heading a stiffness I·AS_YAWR_P·AS_YAW_P ≈ 50 N·m/rad,
+//!   above the 27 N·m/rad by which the hull and fins together destabilise
+//!   the nose in a 3 m/s wind (measured in `tests/autopilot_flight.rs`),
+//!   so the hold stays stable even where the Munk feed-forward is off by
+//!   a wrong wind estimate. AS_YAWR_I 0.5 /s²: the integral's zero at
+//!   0.13 rad/s, 30× below the crossover.
+//! - AS_SPD_P 0.8 /s, AS_VZ_P 1 /s: a few seconds' time constant, which
+//!   a 4 m/s ship covers in a few metres; their integrals (0.1, 0.2 /s²)
+//!   learn the drag and the heaviness over 10 s and 5 s.
+//! - AS_ALT_P and AS_XY_P are the outer loops, 3–5× slower again.
 
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 

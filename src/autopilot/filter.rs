@@ -8,8 +8,8 @@
 //! where the IMU sits. A rate loop fed with that vibration drives the
 //! thrusters at the mode's frequency, which feeds the mode. At a 2 Hz cutoff
 //! the filter takes 12 dB per octave off everything above: about 25 dB
-//! (×0.06) at 8.3 Hz, while its phase lag at a 0.2 Hz loop crossover is
-//! only ~8°.
+//! (×0.06) at 8.3 Hz, while its phase lag at the yaw-rate loop's 0.64 Hz
+//! crossover is 27°.
 
 use std::f64::consts::PI;
 

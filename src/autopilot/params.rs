@@ -170,7 +170,7 @@ pub const TABLE: &[Def] = &[
     int("GF_ACTION", 2, 0.0, 5.0, "", "Geofence breach action: 0 none, 1 warn, 2 hold, 3 return, 4 terminate, 5 land"),
     float("GF_MAX_HOR_DIST", 0.0, 0.0, 1.0e5, "m", "Largest horizontal distance from home; 0: no limit"),
     float("GF_MAX_VER_DIST", 0.0, 0.0, 1.0e4, "m", "Largest height above home; 0: no limit"),
-    float("IMU_GYRO_CUTOFF", 2.0, 0.0, 100.0, "Hz", "Low-pass cutoff of the gyro the rate loops read; 0: off"),
+    float("IMU_GYRO_CUTOFF", 2.0, 0.0, 100.0, "Hz", "Low-pass cutoff of the gyro, velocity and attitude the loops read; 0: off"),
     float("MIS_TAKEOFF_ALT", 10.0, 0.0, 500.0, "m", "Takeoff height above home when the command leaves it open"),
     float("MPC_XY_CRUISE", 4.0, 0.5, 30.0, "m/s", "Default horizontal speed in missions and repositions"),
     float("MPC_XY_VEL_MAX", 6.0, 0.5, 30.0, "m/s", "Largest horizontal speed"),
