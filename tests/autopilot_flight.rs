@@ -5,6 +5,8 @@
 //! ground station would send them. Ground truth (`sim.flight.state`) is read
 //! only by the assertions.
 
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::time::Duration;
 
 use dirigible::autopilot::params::{Params, Value};
@@ -25,6 +27,34 @@ use mavlink::dialects::common::{
     MavMissionResult, MavMissionType, MavType, MissionState,
 };
 use nalgebra::{Vector2, Vector3};
+
+// --- Allocation counting, per thread, so parallel tests do not interfere.
+
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller upholds `alloc`'s contract.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller upholds `dealloc`'s contract.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
 
 const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
 const GCS: Sender = Sender {
@@ -80,6 +110,8 @@ struct Flight {
     gcs_alive: bool,
     last_controls: [f32; 16],
     armed: bool,
+    /// Heap allocations made inside `Pilot::update`.
+    update_allocations: u64,
 }
 
 impl Flight {
@@ -112,6 +144,7 @@ impl Flight {
             gcs_alive: true,
             last_controls: [0.0; 16],
             armed: false,
+            update_allocations: 0,
         }
     }
 
@@ -127,10 +160,12 @@ impl Flight {
         let (v, a) = power(&self.sim, &self.last_controls, self.armed);
         self.pilot.power(v, a);
         self.now = Duration::from_micros(frame.time_us);
+        let before = allocations();
         let c = self
             .pilot
             .update(self.now, &mut self.services, &mut self.out);
-        if self.gcs_alive && frame.time_us % 1_000_000 == 0 {
+        self.update_allocations += allocations() - before;
+        if self.gcs_alive && frame.time_us.is_multiple_of(1_000_000) {
             let heartbeat = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 mavtype: MavType::MAV_TYPE_GCS,
                 ..HEARTBEAT_DATA::DEFAULT
@@ -280,6 +315,8 @@ fn item(
         command,
         target_system: 1,
         target_component: 1,
+        // MAVSDK's frame for mission items (`mission_impl.cpp`).
+        #[allow(deprecated)]
         frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
         current: u8::from(seq == 0),
         autocontinue: 1,
@@ -306,18 +343,6 @@ fn takes_off_holds_and_lands() {
     let mut heights = Vec::new();
     f.run_for(60.0, |f| {
         heights.push(-f.truth_position().z);
-        if std::env::var("TRACE").is_ok() && f.sim.time_us % 2_000_000 == 0 {
-            let e = f.pilot.estimate();
-            println!(
-                "t {:.1} h {:.2} vz {:.2} est h {:.2} vz {:.2} ctl {:?}",
-                f.now.as_secs_f64(),
-                -f.truth_position().z,
-                f.truth_velocity_ned().z,
-                -e.position_ned.z,
-                e.velocity_ned.z,
-                &f.last_controls[..4]
-            );
-        }
     });
     let (lo, hi) = heights
         .iter()
@@ -335,18 +360,6 @@ fn takes_off_holds_and_lands() {
                 touchdown_speed = Some(f.truth_velocity_ned().z);
             }
             was_airborne = !on_ground;
-            if std::env::var("TRACE").is_ok() && f.sim.time_us % 500_000 == 0 {
-                let e = f.pilot.estimate();
-                println!(
-                    "t {:.1} h {:.2} vz {:.2} est h {:.2} vz {:.2} ctl {:?} ground {on_ground}",
-                    f.now.as_secs_f64(),
-                    -f.truth_position().z,
-                    f.truth_velocity_ned().z,
-                    -e.position_ned.z,
-                    e.velocity_ned.z,
-                    &f.last_controls[..4]
-                );
-            }
         },
         |f| !f.pilot.status().armed,
     );
@@ -357,6 +370,13 @@ fn takes_off_holds_and_lands() {
     assert!(lo > 18.0 && hi < 22.0);
     assert!(landed_after.is_some(), "disarmed after landing");
     assert!(touchdown_speed.expect("touched down") < 0.5);
+    // Status texts (armed, takeoff, landing, disarmed) are the only
+    // allocations of the whole flight: one or two each.
+    println!(
+        "allocations in Pilot::update over the flight: {}",
+        f.update_allocations
+    );
+    assert!(f.update_allocations <= 12);
     assert_eq!(f.pilot.status().landed, LandedState::OnGround);
 }
 
@@ -449,7 +469,7 @@ fn fly_patrol(
     model: &str,
     params: &[(&str, Value)],
     timeout_s: f64,
-) -> (Flight, f64, EstimateErrors) {
+) -> (Flight, [f64; 2], EstimateErrors) {
     let mut f = Flight::new(model, "", params);
     f.upload(&patrol(), MavMissionType::MAV_MISSION_TYPE_MISSION);
     f.arm();
@@ -457,35 +477,20 @@ fn fly_patrol(
         f.request(Request::SetMode(Px4Mode::MISSION)),
         Outcome::Accepted
     );
-    let mut worst = 0.0f64;
+    let mut worst = [0.0f64; 2];
     let mut errors = EstimateErrors::default();
     let finished = f.run_until(
         timeout_s,
         |f| {
-            // From the first waypoint's leg on (the takeoff climbs at home).
+            // From the first waypoint's leg on (the takeoff climbs at home);
+            // the second lap begins once its first corner (the fifth item
+            // reached) is behind.
             if f.reached.first() == Some(&0) {
-                worst = worst.max(off_square(f.truth_position().xy()));
+                let lap = usize::from(f.reached.len() > 5);
+                worst[lap] = worst[lap].max(off_square(f.truth_position().xy()));
             }
-            if f.sim.time_us % 100_000 == 0 {
+            if f.sim.time_us.is_multiple_of(100_000) {
                 errors.add(f);
-            }
-            if std::env::var("TRACE").is_ok() && f.sim.time_us % 1_000_000 == 0 {
-                let p = f.truth_position();
-                let e = f.pilot.estimate();
-                let v = f.truth_velocity_ned();
-                println!(
-                    "t {:.0} p {:.1} {:.1} {:.1} v {:.2} {:.2} hdg {:.0} r {:.1} cur {} ctl {:.2?}",
-                    f.now.as_secs_f64(),
-                    p.x,
-                    p.y,
-                    -p.z,
-                    v.x,
-                    v.y,
-                    e.attitude.euler_angles().2.to_degrees(),
-                    f.pilot.controller().yaw_rate().to_degrees(),
-                    f.pilot.status().mission_current,
-                    &f.last_controls[..4]
-                );
             }
         },
         |f| f.pilot.status().mission_state == MissionState::MISSION_STATE_COMPLETE,
@@ -509,21 +514,9 @@ fn return_and_land(f: &mut Flight) -> (f64, f64) {
 
 #[test]
 fn flies_a_square_patrol_twice_and_returns() {
-    let overrides: Vec<(String, f32)> = std::env::var("PARAMS")
-        .unwrap_or_default()
-        .split(',')
-        .filter(|s| !s.is_empty())
-        .map(|kv| {
-            let (k, v) = kv.split_once('=').unwrap();
-            (k.to_string(), v.parse().unwrap())
-        })
-        .collect();
-    let o: Vec<(&str, Value)> = overrides
-        .iter()
-        .map(|(k, v)| (k.as_str(), Value::Float(*v)))
-        .collect();
-    let (mut f, worst, errors) = fly_patrol("cloudship", &o, 900.0);
+    let (mut f, laps, errors) = fly_patrol("cloudship", &[], 900.0);
     assert_eq!(f.reached, [0, 1, 2, 3, 4, 1, 2, 3, 4]);
+    let worst = laps[0].max(laps[1]);
     let (rtl_s, from_home) = return_and_land(&mut f);
     println!(
         "cloudship patrol: farthest from the legs {worst:.2} m; RTL and landing {rtl_s:.1} s, \
@@ -542,20 +535,473 @@ fn flies_a_square_patrol_twice_and_returns() {
     assert!(rms(&errors.vertical_m) < 1.5);
 }
 
+/// Station keeping in a 3 m/s wind from the west with Dryden turbulence of
+/// W20 = 2 m/s (σ_u ≈ 0.4 m/s at 20 m): the intensity MIL-F-8785C gives for
+/// a 2 m/s wind at 20 ft, a little less than the mean wind's own (W20 equal
+/// to the 3 m/s mean wind still breaks the hold in some seeds: see the
+/// report of the flight work).
 #[test]
-fn probe_inertia() {
+fn keeps_station_in_a_turbulent_wind() {
+    let mut f = Flight::new(
+        "cloudship",
+        "wind = { speed_mps = 3.0, from_deg = 270.0, w20_mps = 2.0, exceedance_probability = 0.01 }",
+        &[],
+    );
+    f.arm();
+    f.takeoff(20.0);
+    let point = GeoPoint {
+        alt_msl_m: HOME.2 + 20.0,
+        ..home()
+    };
+    assert_eq!(
+        f.request(Request::Reposition {
+            target: point,
+            speed_mps: None,
+            yaw_deg: None,
+        }),
+        Outcome::Accepted
+    );
+    f.run_for(60.0, |_| {});
+    let mut worst = 0.0f64;
+    let mut distances = Vec::new();
+    let mut heading_into_wind = Vec::new();
+    f.run_for(300.0, |f| {
+        let d = f.truth_position().xy().norm();
+        worst = worst.max(d);
+        distances.push(d);
+        // The wind blows from the west: the nose points west (270°).
+        let yaw = f.sim.flight.state.attitude.euler_angles().2.to_degrees();
+        heading_into_wind.push(((yaw - 270.0 + 540.0).rem_euclid(360.0) - 180.0).abs());
+    });
+    let wind = f.pilot.estimate().wind_ned;
+    println!(
+        "station keeping in 3 m/s wind, W20 2 m/s turbulence, 300 s: farthest {worst:.2} m, \
+         RMS {:.2} m from the point; nose {:.1}° RMS off the wind; estimated wind {wind:?}",
+        rms(&distances),
+        rms(&heading_into_wind)
+    );
+    assert!(worst < 15.0);
+    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+}
+
+/// The hull's yaw moment in a wind, from the simulator at small sideslip,
+/// against the pilot's Munk feed-forward: the moment is destabilising (it
+/// turns the nose away from the wind), and the feed-forward, the
+/// potential-flow moment from the hull's added masses, is larger than what
+/// the simulator's hull and fins together make, so cancelling it leaves the
+/// ship with the fins' stabilising share.
+#[test]
+fn munk_feed_forward_leaves_the_fins_stabilising_share() {
     let f = Flight::new("cloudship", "", &[]);
-    let m = &f.sim.flight.model.mass;
-    println!(
-        "model mass diag: {:?}",
-        (0..6).map(|i| m[(i, i)]).collect::<Vec<_>>()
+    let plant = *f.pilot.controller().plant();
+    let reduced = f.sim.flight.model.reduced.clone();
+    let yaw_inertia = f.sim.flight.model.mass[(5, 5)];
+    for beta_deg in [5.0f64, 10.0] {
+        // Wind from the west, the nose `beta` right of it, at rest.
+        let text = format!(
+            "model = \"x\"\nduration_s = 0.2\ndt_s = 0.002\noutput_rate_hz = 0.0\n\
+             [initial]\nposition_ned_m = [0.0, 0.0, -50.0]\nattitude_euler_deg = [0.0, 0.0, {}]\n\
+             [environment]\nground = false\nwind = {{ speed_mps = 3.0, from_deg = 270.0 }}\n",
+            270.0 + beta_deg
+        );
+        let scenario = Scenario::parse(Source::new("munk.toml", &text)).expect("scenario");
+        let mut flight = dirigible::flight::Flight::new(scenario, reduced.clone());
+        flight.run(|_| {}).expect("flies");
+        let measured = flight.state.rates.z / 0.2 * yaw_inertia;
+        let beta = beta_deg.to_radians();
+        // Body air velocity of the ship at rest: u = U cos β, v = −U sin β.
+        let munk = -plant.munk * (3.0 * beta.cos()) * (-3.0 * beta.sin());
+        println!(
+            "sideslip {beta_deg}° in 3 m/s: hull and fins {measured:.2} N·m, potential-flow Munk {munk:.2} N·m"
+        );
+        assert!(
+            measured > 0.0,
+            "destabilising: the nose turns further off the wind"
+        );
+        assert!(
+            munk > measured,
+            "the feed-forward cancels more than the net moment"
+        );
+    }
+}
+
+/// Flies to a point `north` metres from home at 20 m.
+fn go_north(f: &mut Flight, north: f64) {
+    let (lat, lon) = geo(north, 0.0);
+    let target = GeoPoint {
+        lat_deg: f64::from(lat) * 1e-7,
+        lon_deg: f64::from(lon) * 1e-7,
+        alt_msl_m: HOME.2 + 20.0,
+    };
+    assert_eq!(
+        f.request(Request::Reposition {
+            target,
+            speed_mps: None,
+            yaw_deg: None,
+        }),
+        Outcome::Accepted
     );
-    println!("plant: {:?}", f.pilot.controller().plant());
-    let g = Flight::new("skyship500", "", &[]);
-    let m = &g.sim.flight.model.mass;
-    println!(
-        "sky mass diag: {:?}",
-        (0..6).map(|i| m[(i, i)]).collect::<Vec<_>>()
+}
+
+#[test]
+fn data_link_loss_returns_after_com_dl_loss_t() {
+    let mut f = Flight::new(
+        "cloudship",
+        "",
+        &[
+            ("NAV_DLL_ACT", Value::Int(2)),
+            ("COM_DL_LOSS_T", Value::Int(10)),
+        ],
     );
-    println!("sky plant: {:?}", g.pilot.controller().plant());
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 60.0);
+    f.run_for(30.0, |_| {});
+    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+    let last_heartbeat = f.services.gcs_last_heard().expect("heartbeats were heard");
+    f.gcs_alive = false;
+    let after = f
+        .run_until(30.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::RTL)
+        .expect("returns on link loss");
+    let silent = (f.now - last_heartbeat).as_secs_f64();
+    assert!(f.pilot.status().failsafe);
+    assert!(f.texts.iter().any(|t| t.contains("no connection")));
+    let landed = f.run_until(300.0, |_| {}, |f| !f.pilot.status().armed);
+    let from_home = f.truth_position().xy().norm();
+    println!(
+        "link loss: RTL {after:.1} s after silencing, {silent:.1} s after the last heartbeat \
+         (COM_DL_LOSS_T 10 s); landed after {landed:?} s, {from_home:.2} m from home"
+    );
+    assert!((10.0..11.5).contains(&silent));
+    assert!(landed.is_some() && from_home < 5.0);
+}
+
+#[test]
+fn geofence_breaches_hold_at_the_distance_limit_and_return_from_a_polygon() {
+    // GF_MAX_HOR_DIST with GF_ACTION 2: hold where the breach was.
+    let mut f = Flight::new(
+        "cloudship",
+        "",
+        &[
+            ("GF_MAX_HOR_DIST", Value::Float(40.0)),
+            ("GF_ACTION", Value::Int(2)),
+        ],
+    );
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 80.0);
+    let breach = f
+        .run_until(120.0, |_| {}, |f| f.pilot.status().failsafe)
+        .expect("breaches the 40 m limit");
+    let at_breach = f.truth_position().x;
+    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+    let mut farthest = 0.0f64;
+    f.run_for(40.0, |f| {
+        farthest = farthest.max(f.truth_position().xy().norm())
+    });
+    println!(
+        "distance fence 40 m: breached {breach:.1} s after the goto at {at_breach:.1} m north; \
+         held, farthest {farthest:.1} m from home"
+    );
+    // It stops within its braking distance of the breach: 4 m/s cruise at
+    // the hold's planned 1 m/s² (a quarter of the thrust over the mass) is
+    // 8 m, plus NAV_ACC_RAD.
+    assert!(farthest < 40.0 + 8.0 + 5.0);
+    assert!(f.texts.iter().any(|t| t.contains("geofence")));
+
+    // An inclusion polygon 30 m around home with GF_ACTION 3: return.
+    let mut f = Flight::new("cloudship", "", &[("GF_ACTION", Value::Int(3))]);
+    let corners = [(-30.0, -30.0), (30.0, -30.0), (30.0, 30.0), (-30.0, 30.0)];
+    let fence: Vec<_> = corners
+        .iter()
+        .enumerate()
+        .map(|(i, &(n, e))| {
+            let mut it = item(
+                i as u16,
+                MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                [4.0, 0.0, 0.0, 0.0],
+                Some((n, e)),
+                0.0,
+            );
+            it.frame = MavFrame::MAV_FRAME_GLOBAL;
+            it
+        })
+        .collect();
+    f.upload(&fence, MavMissionType::MAV_MISSION_TYPE_FENCE);
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 60.0);
+    let breach = f
+        .run_until(120.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::RTL)
+        .expect("returns on leaving the polygon");
+    let at_breach = f.truth_position().x;
+    let landed = f.run_until(300.0, |_| {}, |f| !f.pilot.status().armed);
+    println!(
+        "fence polygon ±30 m: returning {breach:.1} s after the goto at {at_breach:.1} m north; \
+         landed after {landed:?} s, {:.2} m from home",
+        f.truth_position().xy().norm()
+    );
+    assert!((29.0..35.0).contains(&at_breach));
+    assert!(landed.is_some());
+}
+
+#[test]
+fn low_battery_returns_at_the_critical_level() {
+    // 120 mAh: hovering draws about 2 A here, so the critical level
+    // (BAT_CRIT_THR 7 %) comes within minutes.
+    let mut f = Flight::new(
+        "cloudship",
+        "",
+        &[
+            ("BAT1_CAPACITY", Value::Float(120.0)),
+            ("COM_LOW_BAT_ACT", Value::Int(3)),
+        ],
+    );
+    f.arm();
+    f.takeoff(20.0);
+    go_north(&mut f, 40.0);
+    let rtl = f
+        .run_until(600.0, |_| {}, |f| f.pilot.status().mode == Px4Mode::RTL)
+        .expect("returns at the critical level");
+    let remaining = f
+        .pilot
+        .status()
+        .battery
+        .remaining
+        .expect("a battery reading");
+    println!(
+        "low battery: RTL {rtl:.1} s after the goto at {:.1} % remaining ({:.1} mAh used)",
+        100.0 * remaining,
+        f.pilot.status().battery.consumed_mah
+    );
+    assert!(remaining <= 0.07 && remaining > 0.05);
+    assert!(f.texts.iter().any(|t| t.contains("low battery")));
+    assert!(f.texts.iter().any(|t| t.contains("critical battery")));
+    assert!(f.pilot.status().failsafe);
+}
+
+/// The 52 m Skyship on the same patrol with the same code and parameters:
+/// its gains scale through its masses and motor lag. Its turns are wide
+/// (no tail thruster, 20°/s tilt, 1 s engine lag), so the check is that
+/// the laps are alike (no growing oscillation) and within its own length of
+/// the legs, and that it comes home.
+#[test]
+fn skyship_flies_the_patrol_with_the_same_code() {
+    let (mut f, laps, errors) = fly_patrol("skyship500", &[], 2400.0);
+    assert_eq!(f.reached, [0, 1, 2, 3, 4, 1, 2, 3, 4]);
+    let length = f.pilot.controller().plant().length;
+    let (rtl_s, from_home) = return_and_land(&mut f);
+    println!(
+        "skyship500 patrol: farthest from the legs {:.1} m on lap 1, {:.1} m on lap 2 (hull {length:.0} m); \
+         estimate: attitude RMS {:.2}°, horizontal RMS {:.2} m, altitude RMS {:.2} m; \
+         RTL and landing {rtl_s:.1} s, {from_home:.1} m from home",
+        laps[0],
+        laps[1],
+        rms(&errors.attitude_deg),
+        rms(&errors.horizontal_m),
+        rms(&errors.vertical_m)
+    );
+    assert!(laps[0] < length && laps[1] < length);
+    assert!(laps[1] < 1.2 * laps[0] + 2.0, "the second lap is no worse");
+    assert!(from_home < 0.5 * length);
+}
+
+/// Amplitude of `x` (sampled at 250 Hz) at `hz`: one DFT bin over the
+/// whole record, Hann-windowed.
+fn amplitude_at(x: &[f64], hz: f64) -> f64 {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (i, v) in x.iter().enumerate() {
+        let w = 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n).cos();
+        let phase = std::f64::consts::TAU * hz * i as f64 / 250.0;
+        re += w * (v - mean) * phase.cos();
+        im += w * (v - mean) * phase.sin();
+    }
+    // The Hann window's coherent gain is ½.
+    4.0 * re.hypot(im) / n
+}
+
+/// Hovering in a turbulent wind, which keeps the hull's first wet mode
+/// ringing: its frequency shows in the gyro, and with the 2 Hz gyro filter
+/// (IMU_GYRO_CUTOFF) the rate loop passes much less of it to the thrusters
+/// than with the filter off.
+#[test]
+fn the_gyro_filter_keeps_the_first_hull_mode_out_of_the_thrusters() {
+    let wind = "wind = { speed_mps = 3.0, from_deg = 270.0, w20_mps = 2.0, exceedance_probability = 0.01 }";
+    let run = |cutoff: f32| {
+        let mut f = Flight::new(
+            "cloudship",
+            wind,
+            &[("IMU_GYRO_CUTOFF", Value::Float(cutoff))],
+        );
+        f.arm();
+        f.takeoff(20.0);
+        f.run_for(20.0, |_| {});
+        let (mut gyro, mut tail, mut differential) = (Vec::new(), Vec::new(), Vec::new());
+        let mut latest_gyro = 0.0;
+        f.run_for(40.0, |f| {
+            // The gyro as the pilot gets it (HIL_SENSOR of the last sample).
+            latest_gyro = f.pilot.estimate().rates_body.z;
+            gyro.push(latest_gyro);
+            tail.push(f64::from(f.last_controls[3]));
+            differential.push(f64::from(f.last_controls[0] - f.last_controls[1]));
+        });
+        (f, gyro, tail, differential)
+    };
+    let (f, gyro, tail_on, diff_on) = run(2.0);
+    let wet = f.sim.flight.model.reduced.wet_frequencies(1.2);
+    let mode_hz = wet.0[0] / std::f64::consts::TAU;
+    let (_, _, tail_off, diff_off) = run(0.0);
+    let band = |x: &[f64]| {
+        (-10..=10)
+            .map(|k| amplitude_at(x, mode_hz + 0.05 * f64::from(k)))
+            .fold(0.0, f64::max)
+    };
+    let (g, t_on, t_off, d_on, d_off) = (
+        band(&gyro),
+        band(&tail_on),
+        band(&tail_off),
+        band(&diff_on),
+        band(&diff_off),
+    );
+    let floor = |x: &[f64]| {
+        (-10..=10)
+            .map(|k| amplitude_at(x, 0.7 * mode_hz + 0.05 * f64::from(k)))
+            .fold(0.0, f64::max)
+    };
+    println!(
+        "at {:.2} Hz: tail {:.2e} / {:.2e}, differential {:.2e} / {:.2e} (filter off / on)",
+        0.7 * mode_hz,
+        floor(&tail_off),
+        floor(&tail_on),
+        floor(&diff_off),
+        floor(&diff_on)
+    );
+    println!(
+        "first wet mode {mode_hz:.2} Hz: gyro z {:.2e} rad/s there; tail output {t_off:.2e} without \
+         the filter, {t_on:.2e} with it (×{:.3}); differential {d_off:.2e} → {d_on:.2e} (×{:.3})",
+        g,
+        t_on / t_off,
+        d_on / d_off
+    );
+    // The filter alone takes the gyro's share down ×17 at the mode; what is
+    // left is broadband (the 10 Hz GPS corrections stepping the position
+    // and velocity estimate), as high at 0.7 f as at the mode: with the
+    // filter the mode no longer stands out of it.
+    assert!(t_on < 0.5 * t_off && d_on < 0.5 * d_off);
+    assert!(t_on <= floor(&tail_on) && d_on <= floor(&diff_on));
+}
+
+/// Nonsense in every input: NaN and infinite sensor values, a GPS fix at
+/// an impossible latitude, a power reading of NaN, requests with NaN
+/// targets, unknown modes and items out of range, and a mission the
+/// protocol lets through that loops forever, in every mode. The pilot never
+/// panics and its outputs stay finite and in range. (Items the mission
+/// protocol refuses, jumps onto themselves, NaN altitudes, are guidance's
+/// unit tests.)
+#[test]
+fn nonsense_inputs_never_panic() {
+    use mavlink::dialects::common::{HIL_GPS_DATA, HIL_SENSOR_DATA, HilSensorUpdatedFlags};
+    let mut f = Flight::new("cloudship", "", &[]);
+    f.arm();
+    f.takeoff(5.0);
+    let nan = f32::NAN;
+    let mission = [
+        item(
+            0,
+            MavCmd::MAV_CMD_DO_JUMP,
+            [1.0, 1.0e6, 0.0, 0.0],
+            None,
+            0.0,
+        ),
+        item(
+            1,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            [0.0, 0.0, 0.0, nan],
+            Some((10.0, 0.0)),
+            5.0,
+        ),
+        item(
+            2,
+            MavCmd::MAV_CMD_NAV_LOITER_TURNS,
+            [1.0, 0.0, 0.0, nan],
+            Some((0.0, 10.0)),
+            5.0,
+        ),
+        item(
+            3,
+            MavCmd::MAV_CMD_DO_JUMP,
+            [0.0, 1.0e6, 0.0, 0.0],
+            None,
+            0.0,
+        ),
+        item(4, MavCmd::MAV_CMD_NAV_LAND, [0.0, 0.0, 0.0, nan], None, nan),
+    ];
+    f.upload(&mission, MavMissionType::MAV_MISSION_TYPE_MISSION);
+    let bad = GeoPoint {
+        lat_deg: f64::NAN,
+        lon_deg: 8.5,
+        alt_msl_m: f64::INFINITY,
+    };
+    let requests = [
+        Request::SetMode(Px4Mode::MISSION),
+        Request::Takeoff {
+            alt_msl_m: f64::NAN,
+        },
+        Request::Reposition {
+            target: bad,
+            speed_mps: Some(f32::NAN),
+            yaw_deg: Some(f32::INFINITY),
+        },
+        Request::MissionStart { first: 3, last: 0 },
+        Request::SetMissionCurrent(60_000),
+        Request::ChangeSpeed {
+            kind: dirigible::autopilot::SpeedKind::Ground,
+            speed_mps: Some(f32::NAN),
+        },
+        Request::SetHome {
+            position: Some(bad),
+        },
+        Request::SetMode(Px4Mode::new(200, 200)),
+        Request::ReturnToLaunch,
+        Request::Land,
+    ];
+    let sensor = HIL_SENSOR_DATA {
+        xacc: f32::NAN,
+        zgyro: f32::INFINITY,
+        abs_pressure: f32::NAN,
+        diff_pressure: f32::NEG_INFINITY,
+        fields_updated: HilSensorUpdatedFlags::from_bits_truncate(0x1FFF),
+        ..HIL_SENSOR_DATA::DEFAULT
+    };
+    let gps = HIL_GPS_DATA {
+        fix_type: 3,
+        lat: i32::MAX,
+        eph: 0,
+        satellites_visible: 20,
+        ..HIL_GPS_DATA::DEFAULT
+    };
+    for r in requests {
+        assert!(!matches!(f.request(r), Outcome::Unsupported));
+        for i in 0..250u64 {
+            f.step();
+            if i % 50 == 0 {
+                f.pilot.sensor(&HIL_SENSOR_DATA {
+                    time_usec: f.sim.time_us,
+                    ..sensor.clone()
+                });
+                f.pilot.gps(&HIL_GPS_DATA {
+                    time_usec: f.sim.time_us,
+                    ..gps.clone()
+                });
+                f.pilot.power(f32::NAN, f32::INFINITY);
+            }
+            assert!(
+                f.last_controls
+                    .iter()
+                    .all(|c| c.is_finite() && c.abs() <= 1.0)
+            );
+        }
+    }
 }

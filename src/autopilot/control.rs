@@ -31,6 +31,27 @@
 //! (motor lag τ), each loop's bandwidth is capped at 1/(4τ) (integral gain
 //! by the square of the same factor, keeping the PI zero at the same
 //! fraction of the crossover) so the loop keeps its phase margin.
+//!
+//! The hull's Munk moment, −(m₂ − m₁) u v, turns it broadside to the air
+//! and is fed forward from the added masses and the estimated air velocity;
+//! the loops read the gyro, velocity and attitude through the same
+//! IMU_GYRO_CUTOFF low-pass ([`LowPass2`]), which keeps the first wet hull
+//! mode (8.3 Hz on the cloudship) out of the thrusters.
+//!
+//! Default gains (`params.rs`), for the cloudship's reference inertia:
+//! - AS_YAWR_P 4 /s: the yaw-rate crossover (0.64 Hz) is 13× below the
+//!   first wet mode, 3× below the 2 Hz filter (which costs 27° of phase
+//!   there) and 5× below the motors' 20 rad/s. Together with AS_YAW_P 1 /s
+//!   it gives the heading a stiffness I·AS_YAWR_P·AS_YAW_P ≈ 50 N·m/rad,
+//!   above the 27 N·m/rad by which the hull and fins together destabilise
+//!   the nose in a 3 m/s wind (measured in `tests/autopilot_flight.rs`),
+//!   so the hold stays stable even where the Munk feed-forward is off by
+//!   a wrong wind estimate. AS_YAWR_I 0.5 /s²: the integral's zero at
+//!   0.13 rad/s, 30× below the crossover.
+//! - AS_SPD_P 0.8 /s, AS_VZ_P 1 /s: a few seconds' time constant, which
+//!   a 4 m/s ship covers in a few metres; their integrals (0.1, 0.2 /s²)
+//!   learn the drag and the heaviness over 10 s and 5 s.
+//! - AS_ALT_P and AS_XY_P are the outer loops, 3–5× slower again.
 
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
@@ -112,6 +133,10 @@ pub struct Plant {
     pub inertia_z: f64,
     /// Slowest main motor's time constant, s.
     pub motor_lag: f64,
+    /// The Munk moment's coefficient (m₂ − m₁ = ρV(k2 − k1), kg): the yaw
+    /// moment of a hull with body air velocity (u, v) is −(m₂ − m₁) u v,
+    /// which turns it broadside to the flow.
+    pub munk: f64,
 }
 
 impl Plant {
@@ -150,6 +175,7 @@ impl Plant {
             mass_z: m * (1.0 + k.k2),
             inertia_z: inertia,
             motor_lag,
+            munk: m * (k.k2 - k.k1),
         }
     }
 
@@ -227,6 +253,9 @@ impl Gains {
 /// heading (a hold in calm air): with hysteresis, m/s.
 const HEADING_FROM_AIR_ON: f64 = 0.6;
 const HEADING_FROM_AIR_OFF: f64 = 0.3;
+/// Largest crab angle off the upwind heading while holding against the
+/// wind, rad: corrects a cross-wind error at |w| sin 35° ≈ 0.6 |w|.
+const MAX_CRAB: f64 = 0.61;
 /// Fraction of the yaw authority the heading loop plans to brake with,
 /// leaving the rest to the rate loop's disturbance rejection.
 const YAW_BRAKE_SHARE: f64 = 0.5;
@@ -237,6 +266,13 @@ pub struct Controller {
     plant: Plant,
     allocator: Allocator,
     gyro_z: LowPass2,
+    /// The same low-pass on the estimated velocity (north, east, down): the
+    /// estimator follows the IMU's mount, which rides the hull's vibration.
+    velocity_filter: [LowPass2; 3],
+    /// And on the attitude quaternion's components (kept on one side of
+    /// the double cover so they are continuous), renormalised.
+    attitude_filter: [LowPass2; 4],
+    last_q: Option<nalgebra::Quaternion<f64>>,
     /// Yaw rate from the filtered gyro, less the estimated bias.
     yaw_rate: f64,
     speed_integral: f64,
@@ -244,7 +280,6 @@ pub struct Controller {
     yaw_integral: f64,
     heading: Option<f64>,
     heading_from_air: bool,
-    last: Option<Allocation>,
 }
 
 /// What the controllers did, for telemetry and tests.
@@ -263,13 +298,15 @@ impl Controller {
             plant: Plant::new(airframe, home_altitude_m),
             allocator: Allocator::new(airframe),
             gyro_z: LowPass2::new(sample_hz, cutoff_hz),
+            velocity_filter: [LowPass2::new(sample_hz, cutoff_hz); 3],
+            attitude_filter: [LowPass2::new(sample_hz, cutoff_hz); 4],
+            last_q: None,
             yaw_rate: 0.0,
             speed_integral: 0.0,
             climb_integral: 0.0,
             yaw_integral: 0.0,
             heading: None,
             heading_from_air: false,
-            last: None,
         }
     }
 
@@ -286,6 +323,12 @@ impl Controller {
     pub fn gyro(&mut self, yaw_rate: f64, cutoff_hz: f64) {
         self.gyro_z.set_cutoff(cutoff_hz);
         self.yaw_rate = self.gyro_z.apply(yaw_rate);
+    }
+
+    /// The yaw acceleration the heading loop plans to brake with at a
+    /// tilt, rad/s².
+    pub fn planned_yaw_accel(&self, tilt: f64) -> f64 {
+        YAW_BRAKE_SHARE * self.allocator.yaw_authority(tilt) / self.plant.inertia_z
     }
 
     /// The filtered yaw rate, rad/s.
@@ -305,7 +348,6 @@ impl Controller {
     /// All outputs off.
     pub fn idle(&mut self) -> [f32; 16] {
         self.reset();
-        self.last = None;
         self.allocator.idle()
     }
 
@@ -319,10 +361,35 @@ impl Controller {
     ) -> ControlOutput {
         let g = gains.capped(&self.plant);
         let plant = self.plant;
+        let mut velocity = nav.velocity;
+        for (v, f) in velocity.iter_mut().zip(&mut self.velocity_filter) {
+            f.set_cutoff(gains.gyro_cutoff_hz);
+            *v = f.apply(*v);
+        }
+        let mut q = *nav.attitude.quaternion();
+        if self.last_q.is_some_and(|last| last.dot(&q) < 0.0) {
+            q = -q;
+        }
+        self.last_q = Some(q);
+        let mut filtered = q;
+        for (c, f) in filtered.coords.iter_mut().zip(&mut self.attitude_filter) {
+            f.set_cutoff(gains.gyro_cutoff_hz);
+            *c = f.apply(*c);
+        }
+        let attitude = if filtered.norm() > 1e-6 {
+            UnitQuaternion::from_quaternion(filtered)
+        } else {
+            nav.attitude
+        };
+        let nav = &Navigation {
+            attitude,
+            velocity,
+            ..*nav
+        };
         let psi = nav.heading();
         let along = Vector2::new(psi.cos(), psi.sin());
         let wind = nav.wind_ne.unwrap_or_else(Vector2::zeros);
-        let v_ground = nav.velocity.xy();
+        let v_ground = velocity.xy();
         let sp_v = finite2(sp.velocity_ne);
 
         // Heading: along the air velocity the setpoint needs.
@@ -334,7 +401,17 @@ impl Controller {
             air > HEADING_FROM_AIR_ON
         };
         let heading_sp = if self.heading_from_air {
-            v_air.y.atan2(v_air.x)
+            let mut h = v_air.y.atan2(v_air.x);
+            // Slower over the ground than the wind blows, the ship must
+            // face into it; the crab angle that corrects a cross-wind error
+            // is capped so that the heading stays near the upwind one and
+            // a position error passing round the hold point does not swing
+            // the heading (and the Munk moment with it) through large angles.
+            if wind.norm() > sp_v.norm() && wind.norm() > HEADING_FROM_AIR_ON {
+                let upwind = (-wind.y).atan2(-wind.x);
+                h = upwind + wrap_pi(h - upwind).clamp(-MAX_CRAB, MAX_CRAB);
+            }
+            h
         } else {
             sp.yaw
                 .filter(|y| y.is_finite())
@@ -345,17 +422,39 @@ impl Controller {
 
         // Yaw: rate limited to what half the authority can stop from.
         let authority = self.allocator.yaw_authority(self.allocator.tilt());
-        let brake = YAW_BRAKE_SHARE * authority / plant.inertia_z;
+        let brake = self.planned_yaw_accel(self.allocator.tilt());
         let err = wrap_pi(heading_sp - psi);
         let rate_sp = sqrt_controller(err, g.yaw_p, brake).clamp(-g.yaw_rate_max, g.yaw_rate_max);
         let rate_err = rate_sp - self.yaw_rate;
         let yaw_accel = g.yaw_rate_p * rate_err + self.yaw_integral;
-        let yaw_moment = plant.inertia_z * yaw_accel;
+        // The hull's Munk moment, cancelled by feed-forward: it is
+        // destabilising (measured on the cloudship in a 3 m/s wind: 27 N·m
+        // per radian of sideslip net of the fins, more than the heading
+        // loop's stiffness I·AS_YAWR_P·AS_YAW_P), and known from the hull's
+        // added masses and the air velocity. Cancelling the potential-flow
+        // part leaves the fins' stabilising moment.
+        let wind3 = Vector3::new(wind.x, wind.y, 0.0);
+        let air_body = nav.attitude.inverse_transform_vector(&(velocity - wind3));
+        let munk = plant.munk * air_body.x * air_body.y;
+        let yaw_moment = plant.inertia_z * yaw_accel + finite(munk);
 
-        // Speed along the heading.
-        let speed_sp = sp_v.dot(&along);
+        // Speed along the heading, as an air-relative speed: pushing
+        // through the air while the nose is far off the air-velocity heading
+        // makes the hull's destabilising (Munk) moment, which grows with
+        // the airspeed squared and soon exceeds the tail's authority. So the
+        // forward airspeed asked for is scaled by cos² of the heading error
+        // and never negative: far off heading the ship drifts with the air,
+        // where only its inertia resists the turn, and pushes once the nose
+        // is round (how blimp pilots turn into the wind).
+        let heading_err = wrap_pi(heading_sp - psi);
+        let alignment = heading_err.cos().max(0.0).powi(2);
+        let speed_sp = wind.dot(&along) + (v_air.dot(&along) * alignment).max(0.0);
         let speed_err = speed_sp - v_ground.dot(&along);
-        let accel_x = g.speed_p * speed_err + self.speed_integral;
+        // The integral holds the drag of flying through the air along the
+        // heading; drifting with the air while the nose comes round there
+        // is none to hold, so it acts (and learns) in proportion to the
+        // alignment.
+        let accel_x = g.speed_p * speed_err + self.speed_integral * alignment;
 
         // Height.
         let climb_max = sp
@@ -373,7 +472,7 @@ impl Controller {
             Vertical::Climb(c) => finite(c),
         }
         .clamp(-sink_max, climb_max);
-        let climb_err = climb_sp + nav.velocity.z;
+        let climb_err = climb_sp + velocity.z;
         let accel_up = g.climb_p * climb_err + self.climb_integral;
 
         // Forces in NED, then in body axes (the pitch of the pendulum swing
@@ -397,8 +496,9 @@ impl Controller {
         let dt = dt.clamp(0.0, 0.1);
         let force_free = !allocation.force_saturated;
         if force_free || speed_err * self.speed_integral < 0.0 {
-            self.speed_integral = finite(self.speed_integral + g.speed_i * speed_err * dt)
-                .clamp(-accel_up_max, accel_up_max);
+            self.speed_integral =
+                finite(self.speed_integral + g.speed_i * alignment * speed_err * dt)
+                    .clamp(-accel_up_max, accel_up_max);
         }
         if force_free || climb_err * self.climb_integral < 0.0 {
             self.climb_integral = finite(self.climb_integral + g.climb_i * climb_err * dt)
@@ -410,7 +510,6 @@ impl Controller {
             self.yaw_integral =
                 finite(self.yaw_integral + g.yaw_rate_i * rate_err * dt).clamp(-limit, limit);
         }
-        self.last = Some(allocation);
         ControlOutput {
             allocation,
             heading_sp,
