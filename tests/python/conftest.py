@@ -6,6 +6,7 @@ import pathlib
 import signal
 import socket
 import subprocess
+import threading
 import time
 
 import pytest
@@ -49,6 +50,9 @@ class Daemon:
         env = dict(os.environ, DIRIGIBLE_CACHE_DIR=cache_dir)
         self.proc = subprocess.Popen(args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, env=env, text=True)
         self.lines = []
+        # What it writes after the ready text (read by a thread).
+        self.later = []
+        self._reader = None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             line = self.proc.stderr.readline()
@@ -56,22 +60,39 @@ class Daemon:
                 break
             self.lines.append(line)
             if ready_text in line:
+                # Keep reading, so a daemon that writes much to stderr never
+                # blocks on a full pipe.
+                self._reader = threading.Thread(target=self._drain, daemon=True)
+                self._reader.start()
                 return
         self.proc.kill()
         raise RuntimeError("daemon did not start: " + "".join(self.lines))
+
+    def _drain(self):
+        for line in self.proc.stderr:
+            self.later.append(line)
 
     def alive(self) -> bool:
         return self.proc.poll() is None
 
     def stop(self, timeout=20.0) -> str:
+        """SIGINT, then the whole stderr; `returncode` and `stop_seconds`
+        (SIGINT to exit, wall clock) tell how it ended."""
+        started = time.monotonic()
         if self.alive():
             self.proc.send_signal(signal.SIGINT)
         try:
-            _, err = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            _, err = self.proc.communicate()
-        return "".join(self.lines) + (err or "")
+            self.proc.wait()
+        self.stop_seconds = time.monotonic() - started
+        self.returncode = self.proc.returncode
+        if self._reader is not None:
+            self._reader.join(timeout=5.0)
+        else:
+            self.later.append(self.proc.stderr.read())
+        return "".join(self.lines + self.later)
 
 
 @pytest.fixture

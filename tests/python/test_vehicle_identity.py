@@ -1,0 +1,280 @@
+"""`dirigible run` as MAVSDK and a ground station see it: identity
+(HEARTBEAT, AUTOPILOT_VERSION), health and arming, the command protocol's
+answers, and the units of the telemetry against the home given with
+--home."""
+
+import json
+import math
+import subprocess
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from vehicle import HOME, Timeout, mavsdk_system, run_async, start
+
+
+def test_heartbeat_is_a_px4_airship_on_both_links(daemons, dirigible, tmp_path):
+    v = start(daemons, dirigible, tmp_path, 1)
+    for name, link in (("API", v.api(heartbeat=False)), ("GCS", v.gcs(heartbeat=False))):
+        with link:
+            beats = []
+            first = link.wait_sim()
+            while link.sim_ms / 1000.0 < first + 5.0:
+                beats.append(link.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, timeout=5.0))
+            span = link.sim_ms / 1000.0 - first
+            hb = beats[-1]
+            print(f"{name}: {len(beats)} heartbeats in {span:.2f} s of sim time; {hb}")
+            assert hb.type == mavlink.MAV_TYPE_AIRSHIP
+            assert hb.autopilot == mavlink.MAV_AUTOPILOT_PX4
+            assert hb.get_srcSystem() == v.system_id == 2
+            assert hb.get_srcComponent() == 1
+            assert hb.mavlink_version == 3
+            assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            assert hb.system_status in (mavlink.MAV_STATE_STANDBY, mavlink.MAV_STATE_ACTIVE)
+            # PX4 custom mode: main << 16 | sub << 24, a known main mode.
+            assert (hb.custom_mode >> 16) & 0xFF in range(1, 8)
+            # 1 Hz of simulated time.
+            assert abs(len(beats) - span) <= 1.5
+
+
+def test_autopilot_version_capabilities(daemons, dirigible, tmp_path):
+    v = start(daemons, dirigible, tmp_path, 2)
+    with v.api() as link:
+        link.heard_from()
+        link.command_long(v, mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        # PX4 sends the message asked for before the ACK.
+        first = link.wait({"AUTOPILOT_VERSION", "COMMAND_ACK"},
+                          lambda m: m.get_type() == "AUTOPILOT_VERSION" or m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
+        assert first.get_type() == "AUTOPILOT_VERSION", "AUTOPILOT_VERSION comes before its ACK"
+        ack = link.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        caps = first.capabilities
+        print(f"AUTOPILOT_VERSION: capabilities {caps:#x}, flight_sw_version {first.flight_sw_version:#010x}, uid {first.uid:#x}")
+        for bit in ("MISSION_INT", "MAVLINK2", "COMMAND_INT", "PARAM_FLOAT", "MISSION_FENCE", "MISSION_RALLY",
+                    "PARAM_ENCODE_BYTEWISE"):
+            assert caps & getattr(mavlink, "MAV_PROTOCOL_CAPABILITY_" + bit), bit
+        assert first.flight_sw_version != 0
+        assert first.uid != 0
+        # PX4's encoding: major << 24 | minor << 16 | patch << 8 | type; the
+        # binary's own version.
+        version = subprocess.run([dirigible, "--version"], capture_output=True, text=True).stdout.split()[-1]
+        major, minor, patch = (int(p) for p in version.split("-")[0].split("."))
+        assert first.flight_sw_version >> 8 == major << 16 | minor << 8 | patch
+
+        # The older request MAVSDK alternates with it.
+        link.command_long(v, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)
+        again = link.wait("AUTOPILOT_VERSION")
+        assert again.capabilities == caps
+        ack = link.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+
+
+def test_mavsdk_finds_a_px4_autopilot(daemons, dirigible, tmp_path):
+    from mavsdk.asyncio import Autopilot, Vehicle
+    from mavsdk.asyncio.plugins.info import InfoAsync
+
+    v = start(daemons, dirigible, tmp_path, 3)
+    version = subprocess.run([dirigible, "--version"], capture_output=True, text=True).stdout.split()[-1]
+
+    async def body():
+        started = time.monotonic()
+        async with mavsdk_system(v) as system:
+            found = time.monotonic() - started
+            kind, autopilot = await system.vehicle_type(), await system.autopilot_type()
+            sw = await InfoAsync(system).get_version()
+            print(f"MAVSDK: autopilot after {found:.2f} s, system id {await system.get_system_id()}, "
+                  f"autopilot {autopilot!r}, vehicle {kind!r}, version {sw}")
+            assert autopilot == Autopilot.PX4
+            # MAVSDK has no airship: MAV_TYPE_AIRSHIP is GENERIC to it.
+            assert kind == Vehicle.GENERIC
+            assert await system.get_system_id() == v.system_id
+            assert 1 in await system.component_ids()
+            assert (sw.flight_sw_major, sw.flight_sw_minor, sw.flight_sw_patch) == tuple(
+                int(p) for p in version.split("-")[0].split("."))
+            assert found < 5.0
+
+    run_async(body())
+
+
+def sim_time_now(v):
+    """The vehicle's simulated time, read by a separate API client."""
+    with v.api_client() as probe:
+        probe.send_heartbeat()
+        return probe.wait_sim()
+
+
+def test_mavsdk_health_ok_and_armable_within_20_s(daemons, dirigible, tmp_path):
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    v = start(daemons, dirigible, tmp_path, 4)
+
+    async def body():
+        async with mavsdk_system(v) as system:
+            telemetry = TelemetryAsync(system)
+            last = None
+            deadline = time.monotonic() + 30.0 / v.speed + 5.0
+            async for health in telemetry.subscribe_health():
+                last = health
+                if (health.is_gyrometer_calibration_ok and health.is_accelerometer_calibration_ok
+                        and health.is_magnetometer_calibration_ok and health.is_global_position_ok
+                        and health.is_home_position_ok and health.is_armable):
+                    break
+                if time.monotonic() > deadline:
+                    break
+            at = sim_time_now(v)
+            print(f"health at {at:.2f} s of sim time: {last}")
+            assert last.is_gyrometer_calibration_ok and last.is_accelerometer_calibration_ok
+            assert last.is_magnetometer_calibration_ok
+            assert last.is_global_position_ok, "GPS / global position"
+            assert last.is_home_position_ok, "home"
+            assert last.is_armable, "armable"
+            assert at <= 20.0
+
+    run_async(body())
+
+
+def test_mavsdk_arms_and_disarms(daemons, dirigible, tmp_path):
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    v = start(daemons, dirigible, tmp_path, 5)
+
+    async def armed_becomes(telemetry, value, timeout=5.0):
+        async def wait():
+            async for armed in telemetry.subscribe_armed():
+                if armed == value:
+                    return
+        await __import__("asyncio").wait_for(wait(), timeout)
+
+    async def body():
+        async with mavsdk_system(v) as system:
+            telemetry, action = TelemetryAsync(system), ActionAsync(system)
+            deadline = time.monotonic() + 20.0 / v.speed + 5.0
+            async for health in telemetry.subscribe_health():
+                if health.is_armable or time.monotonic() > deadline:
+                    break
+            assert health.is_armable, f"not armable after 20 s of sim time: {health}"
+            t = time.monotonic()
+            await action.arm()
+            arm_s = time.monotonic() - t
+            await armed_becomes(telemetry, True)
+            t = time.monotonic()
+            await action.disarm()
+            disarm_s = time.monotonic() - t
+            await armed_becomes(telemetry, False)
+            print(f"arm acknowledged in {arm_s * 1000:.1f} ms, disarm in {disarm_s * 1000:.1f} ms")
+
+    run_async(body())
+    # The heartbeat says so too.
+    with v.api_client() as link:
+        link.send_heartbeat()
+        hb = link.heard_from()
+        assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_mavsdk_unsupported_command_is_answered_promptly(daemons, dirigible, tmp_path):
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+    from mavsdk.plugins.action import ActionError, ActionResult
+    from mavsdk.plugins.mavlink_direct import MavlinkMessage
+
+    v = start(daemons, dirigible, tmp_path, 6)
+
+    async def body():
+        async with mavsdk_system(v) as system:
+            action = ActionAsync(system)
+            # MAV_CMD_DO_SET_ACTUATOR: the airship has no free actuators.
+            t = time.monotonic()
+            try:
+                await action.set_actuator(1, 0.5)
+                raise AssertionError("set_actuator succeeded")
+            except ActionError as e:
+                elapsed = time.monotonic() - t
+                print(f"set_actuator: {e.result!r} after {elapsed * 1000:.1f} ms")
+                assert e.result == ActionResult.UNSUPPORTED
+            # MAVSDK's timeout would be about 0.5 s per try, three tries.
+            assert elapsed < 0.5
+
+            direct = MavlinkDirectAsync(system)
+            servo = MavlinkMessage(
+                message_name="COMMAND_LONG", target_system_id=v.system_id, target_component_id=1,
+                fields_json=json.dumps({"target_system": v.system_id, "target_component": 1,
+                                        "command": mavlink.MAV_CMD_DO_SET_SERVO, "confirmation": 0,
+                                        "param1": 5, "param2": 1500, "param3": 0, "param4": 0,
+                                        "param5": 0, "param6": 0, "param7": 0}))
+            t = time.monotonic()
+            ack = await direct.send_command(servo)
+            elapsed = time.monotonic() - t
+            fields = json.loads(ack.fields_json)
+            print(f"DO_SET_SERVO through MAVSDK: {fields} after {elapsed * 1000:.1f} ms")
+            assert fields["command"] == mavlink.MAV_CMD_DO_SET_SERVO
+            assert fields["result"] == mavlink.MAV_RESULT_UNSUPPORTED
+            assert elapsed < 0.5
+
+    run_async(body())
+
+
+def test_unsupported_command_long_and_int_get_acks(daemons, dirigible, tmp_path):
+    v = start(daemons, dirigible, tmp_path, 7)
+    with v.api() as link:
+        link.heard_from()
+        for kind in ("COMMAND_LONG", "COMMAND_INT"):
+            t = time.monotonic()
+            if kind == "COMMAND_LONG":
+                link.command_long(v, mavlink.MAV_CMD_DO_SET_SERVO, 5, 1500)
+            else:
+                link.send(mavlink.MAVLink_command_int_message(
+                    v.system_id, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_SET_SERVO, 0, 0,
+                    5, 1500, 0, 0, 0, 0, 0))
+            ack = link.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_SERVO, timeout=2.0)
+            elapsed = time.monotonic() - t
+            print(f"{kind} DO_SET_SERVO: result {ack.result} to {ack.target_system}/{ack.target_component} "
+                  f"after {elapsed * 1000:.1f} ms")
+            assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
+            assert (ack.target_system, ack.target_component) == (255, 190)
+            assert ack.get_srcSystem() == v.system_id and ack.get_srcComponent() == 1
+            assert elapsed < 0.5
+        # A command for another system is not ours to answer.
+        link.send(mavlink.MAVLink_command_long_message(
+            v.system_id + 40, 1, mavlink.MAV_CMD_DO_SET_SERVO, 0, 5, 1500, 0, 0, 0, 0, 0))
+        try:
+            stray = link.wait("COMMAND_ACK", timeout=1.0)
+            raise AssertionError(f"answered a command for system {v.system_id + 40}: {stray}")
+        except Timeout:
+            pass
+
+
+def test_telemetry_units_against_home(daemons, dirigible, tmp_path):
+    home = (47.412345, 8.531234, 512.5)
+    v = start(daemons, dirigible, tmp_path, 8, home=home)
+    with v.api() as link:
+        link.heard_from()
+        try:
+            hp = link.wait("HOME_POSITION", timeout=30.0 / v.speed + 5.0)
+            pos = link.wait("GLOBAL_POSITION_INT", timeout=5.0)
+        except Timeout:
+            raise AssertionError(f"no HOME_POSITION and GLOBAL_POSITION_INT within 30 s of sim time "
+                                 f"(sim at {link.sim_ms} ms)")
+        att = link.wait("ATTITUDE")
+        hud = link.wait("VFR_HUD")
+        gps = link.wait("GPS_RAW_INT")
+        print(f"home {hp}\nposition {pos}\nattitude {att}\nhud {hud}\ngps {gps}")
+        lat7, lon7 = round(home[0] * 1e7), round(home[1] * 1e7)
+        # Home where it was put: degE7 and mm AMSL.
+        assert abs(hp.latitude - lat7) <= 2 * 90 and abs(hp.longitude - lon7) <= 2 * 135  # 2 m
+        assert abs(hp.altitude - home[2] * 1000) <= 3000
+        # The vehicle at rest at home: degE7 within 5 m, mm AMSL, mm above home.
+        assert abs(pos.lat - lat7) <= 5 * 90 and abs(pos.lon - lon7) <= 5 * 135
+        assert abs(pos.alt - home[2] * 1000) <= 5000
+        assert abs(pos.relative_alt) <= 3000
+        assert abs(pos.alt - pos.relative_alt - hp.altitude) <= 1000
+        assert abs(gps.lat - lat7) <= 10 * 90 and abs(gps.lon - lon7) <= 10 * 135
+        assert abs(gps.alt - home[2] * 1000) <= 10000
+        # Radians in ATTITUDE (level: small roll and pitch, yaw within ±π),
+        # degrees in VFR_HUD, centidegrees in GLOBAL_POSITION_INT.
+        assert abs(att.roll) < 0.3 and abs(att.pitch) < 0.3 and abs(att.yaw) <= math.pi + 1e-6
+        heading = math.degrees(att.yaw) % 360.0
+        assert abs((hud.heading - heading + 180.0) % 360.0 - 180.0) <= 2.0
+        assert abs((pos.hdg / 100.0 - heading + 180.0) % 360.0 - 180.0) <= 2.0
+        assert abs(hud.alt - pos.alt / 1000.0) <= 1.0
