@@ -62,6 +62,8 @@ class Vehicle:
 
 def start(daemons, dirigible, tmp_path, instance, *extra, speed="5", params=None, home=HOME):
     """Starts the vehicle with its parameters in `tmp_path`."""
+    # Instance 10's API port, 14540 + 10, is the ground stations' 14550.
+    assert instance != 10 and 0 <= instance < 100
     params = str(params or tmp_path / f"params.{instance}.toml")
     lat, lon, alt = home
     args = [dirigible, "run", "--instance", str(instance), "--params", params,
@@ -276,9 +278,17 @@ def item_fields(m):
 
 
 def assert_same_items(got, sent):
+    """Every field as sent. Fence and rally items have no current item: the
+    vehicle, like PX4 (`wp.current = (_current_seq == seq)` for every plan
+    type in `mavlink_mission.cpp`), marks item 0, so `current` is compared
+    for missions only."""
     assert len(got) == len(sent), f"{len(got)} items, {len(sent)} sent"
     for g, s in zip(got, sent):
-        assert item_fields(g) == item_fields(s), f"item {s.seq}: got {item_fields(g)}, sent {item_fields(s)}"
+        want, have = item_fields(s), item_fields(g)
+        if s.mission_type != MISSION:
+            i = FIELDS.index("current")
+            want, have = want[:i] + want[i + 1:], have[:i] + have[i + 1:]
+        assert have == want, f"item {s.seq}: got {have}, sent {want}"
 
 
 def upload(link, vehicle, items, mission_type=MISSION, step_timeout=0.5, retries=10):
@@ -286,7 +296,7 @@ def upload(link, vehicle, items, mission_type=MISSION, step_timeout=0.5, retries
     of each MISSION_REQUEST(_INT), resending the last message when nothing
     comes within `step_timeout`. Returns (MISSION_ACK, statistics)."""
     stats = {"requests": 0, "resends": 0}
-    count = mavlink.MAVLink_mission_count_message(vehicle.system_id, vehicle.component_id, len(items), mission_type, 0)
+    count = mavlink.MAVLink_mission_count_message(vehicle.system_id, vehicle.component_id, len(items), mission_type)
     last = count
     link.send(count)
     tries = 0
@@ -330,7 +340,7 @@ def download(link, vehicle, mission_type=MISSION, step_timeout=0.5, retries=10):
             vehicle.system_id, vehicle.component_id, seq, mission_type),
             "MISSION_ITEM_INT", lambda m, seq=seq: m.seq == seq and m.mission_type == mission_type))
     link.send(mavlink.MAVLink_mission_ack_message(
-        vehicle.system_id, vehicle.component_id, ACCEPTED, mission_type, 0))
+        vehicle.system_id, vehicle.component_id, ACCEPTED, mission_type))
     return items
 
 
@@ -356,3 +366,43 @@ async def mavsdk_system(vehicle, timeout=10.0):
 def run_async(coro, timeout=50.0):
     """Runs a coroutine with an overall wall-clock bound."""
     return asyncio.run(asyncio.wait_for(coro, timeout))
+
+
+def mixed_mission(vehicle, n):
+    """`n` items (n >= 10) of the commands a mission flies: takeoff,
+    waypoints, speed change, loiter, delay, jump, land and return, in the
+    frames each takes, every item's fields distinct."""
+    cmd = mavlink
+    items = [item_int(vehicle, 0, cmd.MAV_CMD_NAV_TAKEOFF, params=(0.0, 0.0, 0.0, float("nan")), z=15.0, current=1)]
+    for seq in range(1, n - 2):
+        kind = seq % 8
+        if kind == 3:
+            items.append(item_int(vehicle, seq, cmd.MAV_CMD_DO_CHANGE_SPEED, cmd.MAV_FRAME_MISSION,
+                                  (1.0, 2.5 + seq / 10, -1.0, 0.0), 0, 0, 0.0))
+        elif kind == 5:
+            items.append(item_int(vehicle, seq, cmd.MAV_CMD_NAV_LOITER_TIME, params=(12.5 + seq, 0.0, 30.0, 1.0),
+                                  x=473977420 + 211 * seq, y=85455940 + 55 * seq, z=25.0 + seq / 4))
+        elif kind == 6:
+            items.append(item_int(vehicle, seq, cmd.MAV_CMD_NAV_DELAY, cmd.MAV_FRAME_MISSION,
+                                  (float(seq), -1.0, -1.0, -1.0), 0, 0, 0.0))
+        elif kind == 7 and seq > 2:
+            items.append(item_int(vehicle, seq, cmd.MAV_CMD_DO_JUMP, cmd.MAV_FRAME_MISSION,
+                                  (float(seq - 2), 2.0, 0.0, 0.0), 0, 0, 0.0))
+        else:
+            items.append(item_int(vehicle, seq, params=(float(seq % 4), 1.5 + seq / 8, 0.0,
+                                                        float("nan") if seq % 2 else 3.0 * seq),
+                                  x=473977420 + 137 * seq, y=85455940 - 91 * seq, z=20.0 + 0.25 * seq,
+                                  autocontinue=int(seq % 9 != 4)))
+    items.append(item_int(vehicle, n - 2, cmd.MAV_CMD_NAV_LAND, params=(0.0, 0.0, 0.0, float("nan")),
+                          x=473977420 + 10, y=85455940 + 10, z=0.0))
+    items.append(item_int(vehicle, n - 1, cmd.MAV_CMD_NAV_RETURN_TO_LAUNCH, cmd.MAV_FRAME_MISSION,
+                          (0.0, 0.0, 0.0, 0.0), 0, 0, 0.0))
+    return items
+
+
+def to_mavsdk(items):
+    """pymavlink MISSION_ITEM_INTs as MAVSDK mission_raw items."""
+    from mavsdk.plugins.mission_raw import MissionItem
+
+    return [MissionItem(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1, m.param2, m.param3,
+                        m.param4, m.x, m.y, m.z, m.mission_type) for m in items]
