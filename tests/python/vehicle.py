@@ -196,6 +196,30 @@ class MavSocket:
         finally:
             self.backlog = kept + queue + self.backlog
 
+    def for_me(self, m):
+        """Whether a message is addressed to this endpoint (or to all)."""
+        return (getattr(m, "target_system", 0) in (0, self.mav.srcSystem)
+                and getattr(m, "target_component", 0) in (0, self.mav.srcComponent))
+
+    def wait_text(self, pred, timeout=3.0):
+        """The first whole STATUSTEXT (chunks joined by their id) for which
+        `pred(text)` holds; returns (severity, text)."""
+        deadline = time.monotonic() + timeout
+        chunks = {}
+        while True:
+            m = self.wait("STATUSTEXT", timeout=max(0.0, deadline - time.monotonic()))
+            raw = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+            if m.id == 0:
+                text = raw
+            else:
+                chunks.setdefault(m.id, {})[m.chunk_seq] = raw
+                if len(raw) == 50:
+                    continue
+                parts = chunks.pop(m.id)
+                text = "".join(parts[i] for i in sorted(parts))
+            if pred(text):
+                return m.severity, text
+
     def wait_sim(self, timeout=10.0):
         """The vehicle's time since boot in s, waiting for a stamped message."""
         self.wait({"ATTITUDE", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT"}, timeout=timeout)
@@ -295,18 +319,23 @@ def upload(link, vehicle, items, mission_type=MISSION, step_timeout=0.5, retries
     """Uploads `items` as a ground station does: MISSION_COUNT, then the item
     of each MISSION_REQUEST(_INT), resending the last message when nothing
     comes within `step_timeout`. Returns (MISSION_ACK, statistics)."""
-    stats = {"requests": 0, "resends": 0}
     count = mavlink.MAVLink_mission_count_message(vehicle.system_id, vehicle.component_id, len(items), mission_type)
-    last = count
     link.send(count)
+    return serve_upload(link, items, mission_type, count, step_timeout, retries)
+
+
+def serve_upload(link, items, mission_type=MISSION, last=None, step_timeout=0.5, retries=10):
+    """Answers the vehicle's requests of an upload under way until its
+    MISSION_ACK; `last` is what to resend on silence."""
+    stats = {"requests": 0, "resends": 0}
     tries = 0
     while True:
         try:
             m = link.wait({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"},
-                          lambda m: m.mission_type == mission_type, timeout=step_timeout)
+                          lambda m: m.mission_type == mission_type and link.for_me(m), timeout=step_timeout)
         except Timeout:
             tries += 1
-            if tries > retries:
+            if tries > retries or last is None:
                 raise
             stats["resends"] += 1
             link.send(last)
@@ -333,12 +362,12 @@ def download(link, vehicle, mission_type=MISSION, step_timeout=0.5, retries=10):
         raise Timeout(f"no {kind} after {retries} retries")
 
     count = ask(mavlink.MAVLink_mission_request_list_message(vehicle.system_id, vehicle.component_id, mission_type),
-                "MISSION_COUNT", lambda m: m.mission_type == mission_type).count
+                "MISSION_COUNT", lambda m: m.mission_type == mission_type and link.for_me(m)).count
     items = []
     for seq in range(count):
         items.append(ask(mavlink.MAVLink_mission_request_int_message(
             vehicle.system_id, vehicle.component_id, seq, mission_type),
-            "MISSION_ITEM_INT", lambda m, seq=seq: m.seq == seq and m.mission_type == mission_type))
+            "MISSION_ITEM_INT", lambda m, seq=seq: m.seq == seq and m.mission_type == mission_type and link.for_me(m)))
     link.send(mavlink.MAVLink_mission_ack_message(
         vehicle.system_id, vehicle.component_id, ACCEPTED, mission_type))
     return items
