@@ -435,3 +435,18 @@ def to_mavsdk(items):
 
     return [MissionItem(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1, m.param2, m.param3,
                         m.param4, m.x, m.y, m.z, m.mission_type) for m in items]
+
+
+async def first(subscription, pred, timeout):
+    """The first value of a MAVSDK subscription for which `pred` holds
+    (MAVSDK's one-shot getters return NaN until a message came)."""
+
+    async def scan():
+        async for value in subscription:
+            if pred(value):
+                return value
+
+    try:
+        return await asyncio.wait_for(scan(), timeout)
+    except asyncio.TimeoutError:
+        raise AssertionError(f"no such value from {subscription.__qualname__} within {timeout:.1f} s") from None
