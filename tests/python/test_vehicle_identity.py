@@ -278,3 +278,90 @@ def test_telemetry_units_against_home(daemons, dirigible, tmp_path):
         assert abs((hud.heading - heading + 180.0) % 360.0 - 180.0) <= 2.0
         assert abs((pos.hdg / 100.0 - heading + 180.0) % 360.0 - 180.0) <= 2.0
         assert abs(hud.alt - pos.alt / 1000.0) <= 1.0
+
+
+def test_timesync_is_answered_with_sim_time(daemons, dirigible, tmp_path):
+    v = start(daemons, dirigible, tmp_path, 24)
+    with v.api() as link:
+        link.heard_from()
+        sim = link.wait_sim()
+        link.send(mavlink.MAVLink_timesync_message(0, 123456789))
+        reply = link.wait("TIMESYNC", lambda m: m.tc1 != 0)
+        print(f"TIMESYNC reply {reply} at sim {sim:.3f} s")
+        assert reply.ts1 == 123456789
+        # tc1 is the vehicle's clock in ns: the sim time since boot.
+        assert abs(reply.tc1 * 1e-9 - link.sim_ms / 1000.0) < 0.1
+        assert reply.get_srcSystem() == v.system_id
+
+
+def test_message_intervals_and_requests(daemons, dirigible, tmp_path):
+    from vehicle import rate_hz
+
+    v = start(daemons, dirigible, tmp_path, 25)
+    with v.api() as link:
+        link.heard_from()
+        results = {}
+
+        def ack_of(command, *params):
+            link.command_long(v, command, *params)
+            return link.wait("COMMAND_ACK", lambda m: m.command == command and link.for_me(m), keep_others=True).result
+
+        default = rate_hz(link, "GPS_RAW_INT")
+        results["GPS_RAW_INT to 2 Hz"] = ack_of(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                                mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 500_000)
+        slow = rate_hz(link, "GPS_RAW_INT")
+        results["GET_MESSAGE_INTERVAL"] = ack_of(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
+        interval = link.wait("MESSAGE_INTERVAL", lambda m: m.message_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
+        results["GPS_RAW_INT off"] = ack_of(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, -1)
+        t0 = link.wait_sim()
+        while link.sim_ms / 1000.0 < t0 + 2.0:
+            assert link.wait({"ATTITUDE", "GPS_RAW_INT"}).get_type() == "ATTITUDE", "GPS_RAW_INT still streamed"
+        results["GPS_RAW_INT default"] = ack_of(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 0)
+        back = rate_hz(link, "GPS_RAW_INT")
+        results["HEARTBEAT interval"] = ack_of(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_HEARTBEAT, 100_000)
+        results["REQUEST_MESSAGE of an unknown id"] = ack_of(mavlink.MAV_CMD_REQUEST_MESSAGE, 9999)
+        results["REQUEST_MESSAGE EXTENDED_SYS_STATE"] = ack_of(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                                                             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE)
+        named = {k: mavlink.enums["MAV_RESULT"][r].name for k, r in results.items()}
+        print(f"GPS_RAW_INT {default:.1f} Hz, at 500 ms {slow:.1f} Hz (interval {interval.interval_us} us), "
+              f"back {back:.1f} Hz; {named}")
+        assert abs(default - 10.0) < 1.0 and abs(slow - 2.0) < 0.5 and abs(back - 10.0) < 1.0
+        assert interval.interval_us == 500_000
+        assert results == {
+            "GPS_RAW_INT to 2 Hz": mavlink.MAV_RESULT_ACCEPTED,
+            "GET_MESSAGE_INTERVAL": mavlink.MAV_RESULT_ACCEPTED,
+            "GPS_RAW_INT off": mavlink.MAV_RESULT_ACCEPTED,
+            "GPS_RAW_INT default": mavlink.MAV_RESULT_ACCEPTED,
+            # PX4 refuses streams it has none for (HEARTBEAT among them).
+            "HEARTBEAT interval": mavlink.MAV_RESULT_FAILED,
+            "REQUEST_MESSAGE of an unknown id": mavlink.MAV_RESULT_UNSUPPORTED,
+            "REQUEST_MESSAGE EXTENDED_SYS_STATE": mavlink.MAV_RESULT_ACCEPTED,
+        }
+
+
+def test_mode_changes_by_set_mode_and_by_mavsdk(daemons, dirigible, tmp_path):
+    """QGroundControl's SET_MODE message and MAVSDK's DO_SET_MODE both change
+    the PX4 mode the HEARTBEAT reports."""
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+
+    from vehicle import first
+
+    v = start(daemons, dirigible, tmp_path, 26)
+    posctl = 3 << 16
+    with v.gcs() as gcs:
+        gcs.heard_from()
+        gcs.send(mavlink.MAVLink_set_mode_message(v.system_id, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, posctl))
+        ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE)
+        print(f"SET_MODE POSCTL: {mavlink.enums['MAV_RESULT'][ack.result].name}")
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == posctl, timeout=3.0)
+        assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+    async def body():
+        async with mavsdk_system(v) as system:
+            await ActionAsync(system).hold()
+            mode = await first(TelemetryAsync(system).subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 5.0)
+            assert mode == FlightMode.HOLD
+
+    run_async(body())

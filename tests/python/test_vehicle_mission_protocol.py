@@ -329,3 +329,45 @@ def test_malformed_requests_are_answered(daemons, dirigible, tmp_path):
             "rally item in a mission upload": mavlink.MAV_MISSION_ERROR,
         }
         assert_intact(link, v, baseline)
+
+
+def test_current_item_out_of_range_is_refused(daemons, dirigible, tmp_path):
+    v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 28)
+    with link:
+        link.command_long(v, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 10)
+        ack = link.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
+        _, text = link.wait_text(lambda t: "not in the mission" in t)
+        print(f"DO_SET_MISSION_CURRENT 10 of 10: {mavlink.enums['MAV_RESULT'][ack.result].name}; {text!r}")
+        assert ack.result == mavlink.MAV_RESULT_DENIED
+        link.send(mavlink.MAVLink_mission_set_current_message(v.system_id, 1, 99))
+        _, text = link.wait_text(lambda t: "99" in t)
+        assert "not in the mission" in text
+        assert_intact(link, v, baseline)
+
+
+def test_current_item_is_set_and_broadcast(daemons, dirigible, tmp_path):
+    """MAVSDK's set_current_mission_item (MISSION_SET_CURRENT, then a
+    MISSION_CURRENT with the new seq) and DO_SET_MISSION_CURRENT."""
+    from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+
+    from vehicle import first, mavsdk_system, run_async
+
+    v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 29)
+    link.close()
+
+    async def body():
+        async with mavsdk_system(v) as system:
+            raw = MissionRawAsync(system)
+            # MAVSDK checks the index against the mission it knows.
+            assert len(await raw.download_mission()) == 10
+            await raw.set_current_mission_item(4)
+            await first(raw.subscribe_mission_progress(), lambda p: p.current == 4, 5.0)
+
+    run_async(body())
+    with v.gcs() as gcs:
+        gcs.heard_from()
+        assert gcs.wait("MISSION_CURRENT", timeout=3.0).seq == 4
+        gcs.command_long(v, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 6)
+        ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED, mavlink.enums["MAV_RESULT"][ack.result].name
+        assert gcs.wait("MISSION_CURRENT", lambda m: m.seq == 6, timeout=3.0).total == 10

@@ -1,26 +1,16 @@
 """Three clients at once, as in the field: a ground station on UDP 14550,
 MAVSDK on the API link's 14540+N and a second API client sending to
-14580+N. Each hears the vehicle, gets telemetry and gets its own answers."""
+14580+N. Each hears the vehicle, gets telemetry and gets its own answers;
+a MAVLink 1 peer is answered in MAVLink 1."""
 
 import asyncio
 import json
+import math
+import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-import math
-
-from vehicle import first, mavsdk_system, run_async, start
-
-
-def rate_hz(link, kind, sim_seconds=4.0):
-    """How often `kind` arrives per second of simulated time."""
-    link.wait(kind, timeout=3.0)
-    start_ms = link.sim_ms
-    n = 0
-    while link.sim_ms - start_ms < sim_seconds * 1000:
-        link.wait(kind, timeout=3.0)
-        n += 1
-    return n / ((link.sim_ms - start_ms) / 1000.0)
+from vehicle import first, mavsdk_system, rate_hz, run_async, start
 
 
 def three_clients(v, body):
@@ -128,3 +118,52 @@ def test_three_clients_get_position_telemetry(daemons, dirigible, tmp_path):
             assert abs(pos.lat - 473977420) < 1000 and abs(pos.lon - 85455940) < 1500
 
     three_clients(v, body)
+
+
+def test_mavlink1_peer_is_answered_in_mavlink1(daemons, dirigible, tmp_path):
+    """A peer heard only in MAVLink 1 gets MAVLink 1 frames (magic 0xFE),
+    until it sends a MAVLink 2 frame."""
+    import socket
+
+    from pymavlink.dialects.v10 import common as mavlink1
+
+    v = start(daemons, dirigible, tmp_path, 27)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(0.5)
+    vehicle = ("127.0.0.1", v.api_local_port)
+    v1 = mavlink1.MAVLink(None, srcSystem=250, srcComponent=190)
+    v2 = mavlink.MAVLink(None, srcSystem=250, srcComponent=190)
+
+    def magics(seconds=0.6):
+        seen = {}
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                data, _ = s.recvfrom(65535)
+            except socket.timeout:
+                continue
+            seen[data[0]] = seen.get(data[0], 0) + 1
+        return seen
+
+    try:
+        s.sendto(mavlink1.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(v1), vehicle)
+        as_v1 = magics()
+        s.sendto(mavlink1.MAVLink_param_request_read_message(v.system_id, 1, b"SYS_AUTOSTART", -1).pack(v1), vehicle)
+        reply = None
+        end = time.monotonic() + 2.0
+        parser = mavlink1.MAVLink(None)
+        while reply is None and time.monotonic() < end:
+            data, _ = s.recvfrom(65535)
+            for m in parser.parse_buffer(data) or []:
+                if m.get_type() == "PARAM_VALUE":
+                    reply = m
+        s.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(v2), vehicle)
+        magics(0.2)
+        as_v2 = magics()
+    finally:
+        s.close()
+    print(f"frames by magic while MAVLink 1: {as_v1}; after a MAVLink 2 frame: {as_v2}; {reply}")
+    assert as_v1 and set(as_v1) == {0xFE}
+    assert reply is not None and reply.param_value != 0
+    assert as_v2 and set(as_v2) == {0xFD}

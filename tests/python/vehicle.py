@@ -248,6 +248,17 @@ class MavSocket:
         raise Timeout(f"no COMMAND_ACK for command {command}")
 
 
+def rate_hz(link, kind, sim_seconds=4.0):
+    """How often `kind` arrives per second of simulated time."""
+    link.wait(kind, timeout=3.0)
+    start_ms = link.sim_ms
+    n = 0
+    while link.sim_ms - start_ms < sim_seconds * 1000:
+        link.wait(kind, timeout=3.0)
+        n += 1
+    return n / ((link.sim_ms - start_ms) / 1000.0)
+
+
 # The mission protocol by hand.
 
 def item_int(vehicle, seq, command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
