@@ -3,6 +3,7 @@
 answers, and the units of the telemetry against the home given with
 --home."""
 
+import asyncio
 import json
 import math
 import subprocess
@@ -10,7 +11,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from vehicle import HOME, Timeout, mavsdk_system, run_async, start
+from vehicle import Timeout, mavsdk_system, run_async, start
 
 
 def test_heartbeat_is_a_px4_airship_on_both_links(daemons, dirigible, tmp_path):
@@ -145,7 +146,7 @@ def test_mavsdk_arms_and_disarms(daemons, dirigible, tmp_path):
             async for armed in telemetry.subscribe_armed():
                 if armed == value:
                     return
-        await __import__("asyncio").wait_for(wait(), timeout)
+        await asyncio.wait_for(wait(), timeout)
 
     async def body():
         async with mavsdk_system(v) as system:
