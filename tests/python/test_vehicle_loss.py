@@ -62,7 +62,7 @@ def answered_every_request(tlog):
 def test_mavsdk_uploads_over_20_percent_loss(daemons, dirigible, tmp_path):
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 
-    v = start(daemons, dirigible, tmp_path, 17, "--inject-loss", LOSS, speed="1")
+    v = start(daemons, dirigible, tmp_path, 39, "--inject-loss", LOSS, speed="1")
     items = mixed_mission(v, 50)
     log = []
 

@@ -29,7 +29,7 @@ def assert_intact(link, v, baseline):
 
 
 def test_round_trips_of_every_plan_type_by_hand(daemons, dirigible, tmp_path):
-    v = start(daemons, dirigible, tmp_path, 14)
+    v = start(daemons, dirigible, tmp_path, 36)
     with v.api() as link:
         link.heard_from()
         plans = {MISSION: mixed_mission(v, 50), FENCE: fence(v), RALLY: rally(v)}
@@ -72,7 +72,7 @@ def test_round_trips_of_every_plan_type_by_hand(daemons, dirigible, tmp_path):
 def test_upload_with_legacy_mission_items(daemons, dirigible, tmp_path):
     """A peer that refuses MISSION_REQUEST_INT gets MISSION_REQUESTs and may
     answer with float MISSION_ITEMs (PX4 switches so too)."""
-    v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 15)
+    v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 37)
     link.send(mavlink.MAVLink_mission_count_message(v.system_id, 1, 2, MISSION))
     first = link.wait("MISSION_REQUEST_INT", link.for_me)
     assert first.seq == 0
@@ -122,8 +122,8 @@ def bad_items(v, case):
 
 
 @pytest.mark.parametrize("instance, case, result", [
-    (16, "unsupported_command", mavlink.MAV_MISSION_UNSUPPORTED),
-    (17, "fence_item_in_mission", mavlink.MAV_MISSION_UNSUPPORTED),
+    (38, "unsupported_command", mavlink.MAV_MISSION_UNSUPPORTED),
+    (39, "fence_item_in_mission", mavlink.MAV_MISSION_UNSUPPORTED),
     (18, "local_frame", mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
     (19, "waypoint_without_position_frame", mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
     (20, "negative_hold_time", mavlink.MAV_MISSION_INVALID_PARAM1),

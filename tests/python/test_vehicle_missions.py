@@ -34,7 +34,7 @@ def test_mission_plugin_round_trip(daemons, dirigible, tmp_path):
     from mavsdk.asyncio.plugins.mission import MissionAsync
     from mavsdk.plugins.mission import MissionItem, MissionPlan
 
-    v = start(daemons, dirigible, tmp_path, 13)
+    v = start(daemons, dirigible, tmp_path, 35)
     plan = [
         MissionItem(47.3980, 8.5460, 20.0, 5.0, False, loiter_time_s=3.0, acceptance_radius_m=4.0, yaw_deg=90.0,
                     camera_action=MissionItem.CameraAction.NONE, vehicle_action=MissionItem.VehicleAction.NONE),
@@ -74,7 +74,7 @@ def test_fence_and_rally_round_trips_through_mavsdk(daemons, dirigible, tmp_path
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
     from mavsdk.plugins.geofence import Circle, FenceType, GeofenceData, Point, Polygon
 
-    v = start(daemons, dirigible, tmp_path, 11)
+    v = start(daemons, dirigible, tmp_path, 33)
     fence_items, rally_items = fence(v), rally(v)
 
     async def body():
@@ -109,7 +109,7 @@ def test_clearing_leaves_nothing_to_download(daemons, dirigible, tmp_path):
     from mavsdk.asyncio.plugins.geofence import GeofenceAsync
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 
-    v = start(daemons, dirigible, tmp_path, 12)
+    v = start(daemons, dirigible, tmp_path, 34)
     items, fence_items, rally_items = mixed_mission(v, 12), fence(v), rally(v)
 
     async def body():

@@ -34,7 +34,7 @@ def test_three_clients_hear_the_vehicle_and_command_it(daemons, dirigible, tmp_p
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.plugins.mavlink_direct import MavlinkMessage
 
-    v = start(daemons, dirigible, tmp_path, 15)
+    v = start(daemons, dirigible, tmp_path, 37)
 
     async def body(system, gcs, api2):
         loop = asyncio.get_running_loop()
@@ -102,7 +102,7 @@ def test_three_clients_get_position_telemetry(daemons, dirigible, tmp_path):
     """GLOBAL_POSITION_INT, which needs the estimator's position and home."""
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-    v = start(daemons, dirigible, tmp_path, 16)
+    v = start(daemons, dirigible, tmp_path, 38)
 
     async def body(system, gcs, api2):
         telemetry = TelemetryAsync(system)

@@ -39,7 +39,7 @@ def test_mavsdk_gets_and_sets_an_int_and_a_float(daemons, dirigible, tmp_path):
     from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.plugins.param import ParamError
 
-    v = start(daemons, dirigible, tmp_path, 11)
+    v = start(daemons, dirigible, tmp_path, 33)
 
     async def body():
         async with mavsdk_system(v) as system:
@@ -81,7 +81,7 @@ def test_mavsdk_gets_and_sets_an_int_and_a_float(daemons, dirigible, tmp_path):
 
 
 def test_param_set_is_echoed_and_refusals_keep_the_value(daemons, dirigible, tmp_path):
-    v = start(daemons, dirigible, tmp_path, 12)
+    v = start(daemons, dirigible, tmp_path, 34)
     with v.api() as api, v.gcs() as gcs:
         api.heard_from()
         gcs.heard_from()
@@ -145,7 +145,7 @@ def test_set_values_survive_a_restart(daemons, dirigible, tmp_path):
     from mavsdk.asyncio.plugins.param import ParamAsync
 
     params = tmp_path / "kept.params.toml"
-    v = start(daemons, dirigible, tmp_path, 13, params=params)
+    v = start(daemons, dirigible, tmp_path, 35, params=params)
 
     async def set_them():
         async with mavsdk_system(v) as system:
@@ -160,7 +160,7 @@ def test_set_values_survive_a_restart(daemons, dirigible, tmp_path):
     print(f"{params.name}:\n{text}")
     assert "MIS_TAKEOFF_ALT = 42.5" in text and "COM_DL_LOSS_T = 77" in text
 
-    again = start(daemons, dirigible, tmp_path, 13, params=params)
+    again = start(daemons, dirigible, tmp_path, 35, params=params)
 
     async def read_them():
         async with mavsdk_system(again) as system:

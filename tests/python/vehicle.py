@@ -57,7 +57,11 @@ class Vehicle:
 
     def gcs(self, **kw):
         """A ground station on UDP 14550 (one per machine)."""
-        return MavSocket.listen(GCS_REMOTE_PORT, **kw)
+        try:
+            return MavSocket.listen(GCS_REMOTE_PORT, **kw)
+        except OSError as e:
+            raise RuntimeError(f"UDP {GCS_REMOTE_PORT}, the ground stations' port, is taken by another process "
+                               f"(another test run?): {e}") from e
 
 
 def start(daemons, dirigible, tmp_path, instance, *extra, speed="5", params=None, home=HOME):
