@@ -371,3 +371,30 @@ def test_current_item_is_set_and_broadcast(daemons, dirigible, tmp_path):
         ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
         assert ack.result == mavlink.MAV_RESULT_ACCEPTED, mavlink.enums["MAV_RESULT"][ack.result].name
         assert gcs.wait("MISSION_CURRENT", lambda m: m.seq == 6, timeout=3.0).total == 10
+
+
+def test_download_survives_a_ground_station_retrying_at_its_own_pace(daemons, dirigible, tmp_path):
+    """MAVSDK asks for a download item again after 0.5 s of wall time, five
+    times (`mavlink_mission_transfer_client.cpp`): a request that comes
+    1.5 s after the previous one (two requests lost on the way) must still
+    be answered, whatever the speed factor."""
+    v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 30)
+    with link:
+        link.send(mavlink.MAVLink_mission_request_list_message(v.system_id, 1, MISSION))
+        assert link.wait("MISSION_COUNT", link.for_me).count == 10
+        for seq in range(3):
+            link.send(mavlink.MAVLink_mission_request_int_message(v.system_id, 1, seq, MISSION))
+            assert link.wait("MISSION_ITEM_INT", lambda m, seq=seq: m.seq == seq and link.for_me(m)).seq == seq
+        before = link.wait_sim()
+        link.recv(1.5)
+        after = link.wait_sim()
+        link.send(mavlink.MAVLink_mission_request_int_message(v.system_id, 1, 3, MISSION))
+        try:
+            item = link.wait("MISSION_ITEM_INT", lambda m: m.seq == 3 and link.for_me(m), timeout=1.0)
+        except Timeout:
+            item = None
+        print(f"request for item 3 after 1.5 s of wall time ({after - before:.1f} s of sim time at "
+              f"{v.speed:g}x): {'answered' if item else 'ignored'}")
+        assert item is not None, (f"a download paused {after - before:.1f} s of sim time (1.5 s of wall time) "
+                                  f"was dropped")
+        assert_same_items([item], baseline[3:4])
