@@ -32,7 +32,11 @@ fn flight(reduced: &ReducedModel, hil: HilTransport, instance: u8, dir: &Path) -
     ))
     .expect("scenario");
     let battery = Battery::new(
-        loaded.file.battery.as_ref().expect("cloudship has a battery"),
+        loaded
+            .file
+            .battery
+            .as_ref()
+            .expect("cloudship has a battery"),
         &loaded.file.thrusters,
     );
     let mut sim = Simulator::new(reduced.clone(), scenario, HOME, 2026.9, Failures::default())
@@ -80,7 +84,10 @@ fn flight(reduced: &ReducedModel, hil: HilTransport, instance: u8, dir: &Path) -
         run::run(sim, pilot, services, &mut links, &options, recorder, &stop).expect("runs")
     };
     leg(&mut sim, &mut pilot, &mut services, &mut recorder, 20.0);
-    assert_eq!(pilot.request(Request::Arm { force: false }), Outcome::Accepted);
+    assert_eq!(
+        pilot.request(Request::Arm { force: false }),
+        Outcome::Accepted
+    );
     let takeoff = pilot.request(Request::Takeoff {
         alt_msl_m: HOME.2 + 10.0,
     });
