@@ -5,6 +5,7 @@ download showing that the plan stored before is intact."""
 
 import math
 import struct
+import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -227,7 +228,7 @@ def test_second_partner_is_denied_during_an_upload(daemons, dirigible, tmp_path)
         denied = other.wait("MISSION_ACK", other.for_me)
         assert denied.type == mavlink.MAV_MISSION_DENIED, mission_ack_name(denied.type)
         # The first partner's upload goes on (the vehicle may have asked
-        # for item 0 again meanwhile: it does after 250 ms of sim time).
+        # for item 0 again meanwhile: it does after 250 ms).
         link.send(items[0])
         ack, stats = serve_upload(link, items)
         assert ack.type == ACCEPTED, mission_ack_name(ack.type)
@@ -238,7 +239,8 @@ def test_second_partner_is_denied_during_an_upload(daemons, dirigible, tmp_path)
 
 def test_silent_partner_is_asked_again_then_given_up(daemons, dirigible, tmp_path):
     """Spec, "Timeouts and Retries": the vehicle re-requests after 250 ms
-    and gives up after 5 retries; the sim clock is ATTITUDE.time_boot_ms."""
+    and gives up after 5 retries. The timeouts are about the partner, who
+    keeps the wall clock whatever the speed factor: measured on it."""
     v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 37)
     with link:
         items = waypoints(v, 5)
@@ -250,16 +252,16 @@ def test_silent_partner_is_asked_again_then_given_up(daemons, dirigible, tmp_pat
         while True:
             m = link.wait({"MISSION_REQUEST_INT", "MISSION_ACK"}, link.for_me, timeout=3.0)
             if m.get_type() == "MISSION_ACK":
-                ack_ms = link.sim_ms
+                ack_ms = time.monotonic() * 1e3
                 break
             assert m.seq == 2
-            requests.append(link.sim_ms)
+            requests.append(time.monotonic() * 1e3)
         gaps = [b - a for a, b in zip(requests, requests[1:])] + [ack_ms - requests[-1]]
         _, text = link.wait_text(lambda t: "timed out" in t)
-        print(f"item 2 asked {len(requests)} times; gaps {gaps} ms of sim time; "
+        print(f"item 2 asked {len(requests)} times; gaps {[round(g) for g in gaps]} ms of wall time; "
               f"then {mission_ack_name(m.type)}; {text!r}")
         assert len(requests) == 6, "the request and 5 retries"
-        assert all(abs(g - 250) <= 20 for g in gaps), gaps
+        assert all(abs(g - 250) <= 40 for g in gaps), gaps
         assert m.type == mavlink.MAV_MISSION_ERROR, mission_ack_name(m.type)
         # Too late now: the item is refused, the old mission stays.
         link.send(items[2])
