@@ -16,6 +16,7 @@ use dirigible::autopilot::{
     Commander, GeoPoint, Identity, LandedState, Outcome, Outgoing, Px4Mode, Request, Sender,
     Services,
 };
+use dirigible::battery::Battery;
 use dirigible::config::{self, Scenario, Source};
 use dirigible::environment::geodesy::{Geodetic, LocalFrame};
 use dirigible::failures::Failures;
@@ -81,21 +82,6 @@ fn geo(north: f64, east: f64) -> (i32, i32) {
     )
 }
 
-/// The electrical power of the thrusters: P = P_hover (|u|^1.5), the
-/// momentum-theory law of a propeller's power against its thrust, with 10 W
-/// per newton of full thrust, plus 5 W of avionics, from a 4-cell pack.
-fn power(sim: &Simulator, controls: &[f32; 16], armed: bool) -> (f32, f32) {
-    const VOLTS: f64 = 15.2;
-    let mut watts = 5.0;
-    if armed {
-        for t in &sim.flight.model.reduced.airframe.thrusters {
-            let u = f64::from(controls[t.channel]).abs();
-            watts += 10.0 * t.max_thrust * u.powf(1.5);
-        }
-    }
-    (VOLTS as f32, (watts / VOLTS) as f32)
-}
-
 struct Flight {
     sim: Simulator,
     pilot: Pilot,
@@ -109,7 +95,6 @@ struct Flight {
     /// Send a GCS heartbeat every second.
     gcs_alive: bool,
     last_controls: [f32; 16],
-    armed: bool,
     /// Heap allocations made inside `Pilot::update`.
     update_allocations: u64,
 }
@@ -124,11 +109,17 @@ impl Flight {
              [environment]\nground = true\n{scenario_env}\n"
         );
         let scenario = Scenario::parse(Source::new("test.toml", &text)).expect("scenario");
-        let sim = Simulator::new(reduced, scenario, HOME, 2026.9, Failures::default())
+        let mut sim = Simulator::new(reduced, scenario, HOME, 2026.9, Failures::default())
             .expect("simulator");
         let mut p = Params::default();
         for (name, value) in params {
             p.set(name, *value).expect("valid parameter");
+        }
+        // The model's pack, of the capacity the parameters say it has.
+        if let Some(spec) = &loaded.file.battery {
+            let mut spec = spec.clone();
+            spec.capacity_mah = f64::from(p.float("BAT1_CAPACITY"));
+            sim = sim.with_battery(Battery::new(&spec, &loaded.file.thrusters));
         }
         let pilot = Pilot::new(&sim.flight.model.reduced.airframe, &p, home());
         let services = Services::new(Identity::default(), &[StreamProfile::Onboard], p);
@@ -143,7 +134,6 @@ impl Flight {
             texts: Vec::new(),
             gcs_alive: true,
             last_controls: [0.0; 16],
-            armed: false,
             update_allocations: 0,
         }
     }
@@ -157,8 +147,9 @@ impl Flight {
         if let Some(fix) = &frame.gps {
             self.pilot.gps(&hil::hil_gps(fix, frame.time_us));
         }
-        let (v, a) = power(&self.sim, &self.last_controls, self.armed);
-        self.pilot.power(v, a);
+        if let Some(r) = self.sim.power() {
+            self.pilot.power(r.voltage_v as f32, r.current_a as f32);
+        }
         self.now = Duration::from_micros(frame.time_us);
         let before = allocations();
         let c = self
@@ -177,7 +168,6 @@ impl Flight {
         self.collect();
         let controls = hil::controls(&c).expect("valid controls");
         self.last_controls = c.controls;
-        self.armed = controls.armed;
         self.sim.advance(&controls).expect("physics steps");
     }
 

@@ -158,6 +158,10 @@ pub const TABLE: &[Def] = &[
     float("AS_YAW_P", 1.0, 0.0, 10.0, "1/s", "Heading error to yaw-rate setpoint gain"),
     float("BAT1_CAPACITY", 5000.0, 1.0, 1.0e6, "mAh", "Battery capacity"),
     int("BAT1_N_CELLS", 4, 1.0, 16.0, "", "Number of cells in series"),
+    // PX4's defaults are 4.05 and 3.6 V under load; these are the open-circuit
+    // voltages of a full and an empty LiPo cell, as the simulator's pack has.
+    float("BAT1_V_CHARGED", 4.2, 3.0, 5.0, "V", "Cell voltage when full"),
+    float("BAT1_V_EMPTY", 3.5, 2.5, 4.5, "V", "Cell voltage when empty"),
     float("BAT_CRIT_THR", 0.07, 0.05, 0.5, "", "Critical battery level (fraction)"),
     float("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "", "Emergency battery level (fraction)"),
     float("BAT_LOW_THR", 0.15, 0.12, 0.5, "", "Low battery level (fraction)"),

@@ -64,18 +64,22 @@ def test_geofence_breach_returns_to_launch(mission_run, mavsdk_fly, fly_plan_mod
     async def breach(mavsdk):
         vehicle = await fly_plan_module.connect(mavsdk, run.api_url)
         await vehicle.param.set_param_int("GF_ACTION", 3)
-        fence = MissionItem(seq=0, frame=0, command=5001, current=1, autocontinue=0,
+        fence = MissionItem(seq=0, frame=0, command=5003, current=1, autocontinue=0,
                             param1=radius, param2=0.0, param3=0.0, param4=0.0,
                             x=round(HOME[0] * 1e7), y=round(HOME[1] * 1e7), z=0.0, mission_type=1)
         await vehicle.mission.upload_geofence([fence])
         await fly_plan_module.wait_armable(vehicle, run.wall_timeout(60))
         await take_off(vehicle, 15.0, run.wall_timeout(120))
-        # Go 100 m north, through the fence.
+        # NAV_FENCE_CIRCLE_INCLUSION (5003) above; now go 100 m north, through it.
         lat = HOME[0] + np.degrees(100.0 / geo.r_n)
         await vehicle.action.goto_location(lat, HOME[1], HOME[2] + 15.0, 0.0)
         await fly_plan_module.wait_landed(vehicle, run.wall_timeout(400))
 
-    mavsdk_fly(breach, run.wall_timeout(600))
+    try:
+        mavsdk_fly(breach, run.wall_timeout(600))
+    finally:
+        print("modes:", run.gcs.modes())
+        print("STATUSTEXT:", run.gcs.statustexts())
     t_rtl, _, _ = in_rtl(run.gcs)
     truth = run.truth()
     dist = np.hypot(truth["n_m"], truth["e_m"])
