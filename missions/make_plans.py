@@ -166,15 +166,14 @@ def survey():
     return p.json()
 
 
-STATION = (60.0, 0.0)
+STATION = (0.0, 0.0)
 
 
 def station_keeping():
-    """Fly to a point 60 m north of home and hold it (nose into the wind)
-    for five minutes, then return."""
+    """Take off and hold the point 20 m above home (nose into the wind) for
+    five minutes, then return and land."""
     p = Plan()
     p.add(NAV_TAKEOFF, (0, 0, 0, None), at=(0, 0), alt=20.0)
-    p.add(NAV_WAYPOINT, (0, 5, 0, None), at=STATION, alt=20.0)
     p.add(NAV_LOITER_TIME, (300, 0, 0, None), at=STATION, alt=20.0)
     p.add(NAV_RETURN_TO_LAUNCH, (0, 0, 0, 0), frame=FRAME_MISSION)
     return p.json()

@@ -10,11 +10,14 @@ the vehicle and watch what the vehicle does about it.
 
 import csv
 import math
+import pathlib
 import threading
 import time
 
 import numpy as np
 from pymavlink import mavutil
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 # The default home (PX4's SITL home), where the plans in missions/ are drawn.
 HOME = (47.397742, 8.545594, 488.0)
@@ -131,12 +134,13 @@ def between(truth, t0, t1):
     return (truth["t_s"] >= t0) & (truth["t_s"] <= t1)
 
 
-def distance_to_polyline(points_ne, vertices_ne):
-    """Distance of each point to the nearest segment of a closed polygon."""
+def distance_to_segments(points_ne, segments):
+    """Distance of each point to the nearest of the segments ((a, b) pairs
+    of north-east points)."""
     p = np.asarray(points_ne)
     best = np.full(len(p), np.inf)
-    v = np.asarray(vertices_ne)
-    for a, b in zip(v, np.roll(v, -1, axis=0)):
+    for a, b in segments:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         ab = b - a
         s = np.clip(((p - a) @ ab) / (ab @ ab), 0.0, 1.0)
         d = np.linalg.norm(p - (a + s[:, None] * ab), axis=1)

@@ -10,7 +10,7 @@ import time
 import numpy as np
 from mavsdk.plugins.mission_raw import MissionItem
 
-from mission_flight import HOME, SUB_RTL, Geodesy, between
+from mission_flight import HOME, ROOT, SUB_RTL, Geodesy, between
 
 
 def in_rtl(gcs, clock="vehicle"):
@@ -88,3 +88,40 @@ def test_geofence_breach_returns_to_launch(mission_run, mavsdk_fly, fly_plan_mod
           f"landed {dist[-1]:.1f} m from home")
     assert dist[truth["t_s"] < t_rtl].max() <= radius + 2.0
     assert dist.max() < radius + 15.0 and dist[after][-1] < 5.0
+
+
+def test_low_battery_returns_to_launch(mission_run, mavsdk_fly, fly_plan_module, tmp_path):
+    # The cloudship with a small pack plugged in at a quarter charge: its
+    # voltage tells the autopilot so, and the critical level (BAT_CRIT_THR,
+    # 7 %) comes within a couple of minutes of hovering.
+    text = (ROOT / "sitl" / "models" / "cloudship.toml").read_text()
+    assert "capacity_mah = 5000.0" in text
+    model = tmp_path / "cloudship_small_pack.toml"
+    model.write_text(text.replace("capacity_mah = 5000.0",
+                                  "capacity_mah = 300.0\ninitial_charge = 0.25"))
+    run = mission_run(instance=18, model=str(model))
+    start = {}
+
+    async def fly_until_low(mavsdk):
+        vehicle = await fly_plan_module.connect(mavsdk, run.api_url)
+        await vehicle.param.set_param_float("BAT1_CAPACITY", 300.0)
+        await vehicle.param.set_param_int("COM_LOW_BAT_ACT", 3)
+        await fly_plan_module.wait_armable(vehicle, run.wall_timeout(60))
+        async for battery in vehicle.telemetry.subscribe_battery():
+            start["remaining"] = battery.remaining_percent
+            break
+        await take_off(vehicle, 15.0, run.wall_timeout(120))
+        await fly_plan_module.wait_landed(vehicle, run.wall_timeout(600))
+
+    mavsdk_fly(fly_until_low, run.wall_timeout(900))
+    t_rtl, _, _ = in_rtl(run.gcs)
+    battery = [(t, m.battery_remaining) for t, m in run.gcs.of("BATTERY_STATUS")]
+    at_rtl = next(r for t, r in battery if t >= t_rtl - 0.5)
+    texts = "".join(text for _, text in run.gcs.statustexts())
+    truth = run.truth()
+    home_error = np.hypot(truth["n_m"][-1], truth["e_m"][-1])
+    print(f"battery {start['remaining']:.0f} % at arming; RTL at {t_rtl:.1f} s with {at_rtl} % "
+          f"left; landed {home_error:.1f} m from home")
+    assert 20 <= start["remaining"] <= 30
+    assert at_rtl <= 8 and "critical battery" in texts
+    assert home_error < 5.0

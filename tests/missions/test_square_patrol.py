@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 from pymavlink import mavutil
 
-from mission_flight import (HOME, Geodesy, between, distance_to_polyline, euler_to_quat, interp,
+from mission_flight import (HOME, Geodesy, between, distance_to_segments, euler_to_quat, interp,
                             quat_rotate, rms)
 
 CORNERS = [(50.0, -50.0), (50.0, 50.0), (-50.0, 50.0), (-50.0, -50.0)]
@@ -66,11 +66,15 @@ def test_square_patrol_cloudship(mission_run, mavsdk_fly, plans, fly_plan_module
     assert seqs[: len(EXPECTED_REACHED)] == EXPECTED_REACHED
     assert mission_state_complete(run.gcs)
 
-    # Ground track from the first corner to the end of the second lap.
-    t0, t1 = reached[1][0], reached[len(EXPECTED_REACHED) - 1][0]
+    # Ground track from the top of the climb to the end of the second lap,
+    # against every leg flown: the approach from the takeoff point to the
+    # first corner, and the square's sides.
+    t0, t1 = reached[0][0], reached[len(EXPECTED_REACHED) - 1][0]
     on_legs = between(truth, t0, t1)
     ne = np.stack([truth["n_m"][on_legs], truth["e_m"][on_legs]], -1)
-    off = distance_to_polyline(ne, CORNERS)
+    start = (truth["n_m"][0], truth["e_m"][0])
+    legs = [(start, CORNERS[0])] + list(zip(CORNERS, CORNERS[1:] + CORNERS[:1]))
+    off = distance_to_segments(ne, legs)
     print(f"track {t0:.0f}..{t1:.0f} s: largest distance from the legs {off.max():.2f} m, "
           f"RMS {rms(off):.2f} m")
     assert off.max() < 10.0
@@ -87,29 +91,25 @@ def test_square_patrol_cloudship(mission_run, mavsdk_fly, plans, fly_plan_module
     assert att < 2.0 and horiz < 3.0 and vert < 1.5
 
 
-def imu_spectrum_peak(tlog, lo_hz, hi_hz):
-    """The strongest frequency of the vertical specific force in HIL_SENSOR
-    between lo_hz and hi_hz, and its height over the band's median."""
+def imu_spectra(tlog):
+    """Amplitude spectra of the vertical specific force and the pitch rate
+    in the HIL_SENSOR messages of a tlog, over the second half of it (in
+    flight), with their frequencies."""
     conn = mavutil.mavlink_connection(str(tlog), dialect="common")
-    z = []
+    samples = []
     while True:
         m = conn.recv_match(type="HIL_SENSOR")
         if m is None:
             break
-        z.append(m.zacc)
-    z = np.asarray(z[len(z) // 4:])  # in flight
-    z = (z - z.mean()) * np.hanning(len(z))
-    spectrum = np.abs(np.fft.rfft(z))
-    f = np.fft.rfftfreq(len(z), d=0.004)
-    band = (f >= lo_hz) & (f <= hi_hz)
-    i = np.argmax(spectrum[band])
-    return f[band][i], spectrum[band][i] / np.median(spectrum[band])
+        samples.append((m.zacc, m.ygyro))
+    x = np.asarray(samples[len(samples) // 2:])
+    x = (x - x.mean(axis=0)) * np.hanning(len(x))[:, None]
+    return np.fft.rfftfreq(len(x), d=0.004), np.abs(np.fft.rfft(x, axis=0))
 
 
 def test_square_patrol_skyship500(mission_run, mavsdk_fly, plans, fly_plan_module, dirigible):
     info = json.loads(subprocess.run([dirigible, "model", "info", "--model", "skyship500", "--json"],
                                      check=True, capture_output=True, text=True).stdout)
-    first_wet = info["wet_frequencies_hz"][0]
     run = mission_run(instance=13, model="skyship500")
     fly_patrol(run, mavsdk_fly, plans, fly_plan_module, sim_seconds=1200)
     reached = [s for _, s in run.gcs.reached()]
@@ -128,8 +128,17 @@ def test_square_patrol_skyship500(mission_run, mavsdk_fly, plans, fly_plan_modul
     assert np.abs(roll).max() < 20 and np.abs(pitch).max() < 20
     assert rms(rate[-third:]) < 2 * rms(rate[:third]) + 0.1
 
-    # The hull's first wet bending mode shows in the logged IMU.
-    peak, prominence = imu_spectrum_peak(run.tlog_path, 0.5 * first_wet, 1.5 * first_wet)
-    print(f"IMU peak {peak:.3f} Hz (first wet mode {first_wet:.3f} Hz), {prominence:.1f} x the band median")
-    assert abs(peak - first_wet) < 0.05 * first_wet and prominence > 5
-    assert truth["t_s"][-1] > 100
+    # The hull's first two wet modes stand out in the logged IMU: a peak
+    # within 2 % of each, well above the spectrum's level around it.
+    f, spectra = imu_spectra(run.tlog_path)
+    band = (f > 0.3) & (f < 3.0)
+    for mode_hz in info["wet_frequencies_hz"][:2]:
+        near = np.abs(f - mode_hz) <= 0.02 * mode_hz
+        for channel, name in ((0, "vertical accel"), (1, "pitch rate")):
+            s = spectra[:, channel]
+            peak = f[near][np.argmax(s[near])]
+            prominence = s[near].max() / np.median(s[band])
+            print(f"wet mode {mode_hz:.3f} Hz: {name} peak at {peak:.3f} Hz, "
+                  f"{prominence:.1f} x the 0.3-3 Hz median")
+        best = max(spectra[near, c].max() / np.median(spectra[band, c]) for c in (0, 1))
+        assert best > 5, f"wet mode {mode_hz} Hz not visible in the IMU"

@@ -1,7 +1,8 @@
 """Acceptance 3 and 4: the lawnmower survey imported from a QGroundControl
 .plan (a survey complex item) through MAVSDK flies to completion; station
-keeping in a 3 m/s wind with turbulence stays within 15 m of the point for
-five minutes."""
+keeping in a 3 m/s wind with Dryden turbulence of the intensity MIL-F-8785C
+gives that wind (W20 = 3 m/s) stays within 15 m of the point for five
+minutes."""
 
 import numpy as np
 
@@ -43,10 +44,11 @@ def test_station_keeping_in_wind(mission_run, mavsdk_fly, plans, fly_plan_module
     mavsdk_fly(mission, run.wall_timeout(1200))
     reached = run.gcs.reached()
     truth = run.truth()
-    # The loiter item (seq 2) starts the five minutes at the station.
-    t_station = next(t for t, s in reached if s == 2)
+    # The loiter item (seq 1) starts the five minutes at the station, the
+    # point 20 m above where the airship took off.
+    t_station = next(t for t, s in reached if s == 1)
     window = between(truth, t_station, t_station + 300.0)
-    station = np.array([60.0, 0.0])
+    station = np.array([truth["n_m"][0], truth["e_m"][0]])
     ne = np.stack([truth["n_m"][window], truth["e_m"][window]], -1)
     off = np.linalg.norm(ne - station, axis=1)
     wind = np.hypot(truth["wind_n_mps"][window], truth["wind_e_mps"][window])
