@@ -53,10 +53,10 @@ pub struct Pilot {
     events: Vec<Event>,
     last_update: Option<Duration>,
     power: Option<(f32, f32)>,
-    /// Charge missing from the pack when the first reading came, mAh: a
-    /// pack plugged in part-charged (PX4 `battery.cpp` starts its
-    /// coulomb count from the voltage-based state of charge likewise).
-    battery_deficit_mah: Option<f32>,
+    /// State of charge when the first reading came, 0 to 1: a pack plugged
+    /// in part-charged (PX4 `battery.cpp` starts its coulomb count from the
+    /// voltage-based state of charge likewise).
+    battery_initial_charge: Option<f32>,
     gyro_bias_z: f64,
     last_imu_us: Option<u64>,
     last_pitot_us: Option<u64>,
@@ -89,7 +89,7 @@ impl Pilot {
             events: Vec::with_capacity(16),
             last_update: None,
             power: None,
-            battery_deficit_mah: None,
+            battery_initial_charge: None,
             gyro_bias_z: 0.0,
             last_imu_us: None,
             last_pitot_us: None,
@@ -278,15 +278,14 @@ impl Pilot {
         b.energy_consumed_j += (f64::from(v * a) * dt) as f32;
         let p = &self.params;
         let capacity = p.float("BAT1_CAPACITY");
-        let deficit = *self.battery_deficit_mah.get_or_insert_with(|| {
+        let initial = *self.battery_initial_charge.get_or_insert_with(|| {
             // Open-circuit estimate from the cell voltage at switch-on, while
             // the draw is only the avionics' (its sag is millivolts).
             let cell = v / p.int("BAT1_N_CELLS") as f32;
             let (full, empty) = (p.float("BAT1_V_CHARGED"), p.float("BAT1_V_EMPTY"));
-            let soc = ((cell - empty) / (full - empty)).clamp(0.0, 1.0);
-            (1.0 - soc) * capacity
+            ((cell - empty) / (full - empty)).clamp(0.0, 1.0)
         });
-        b.remaining = Some((1.0 - (deficit + b.consumed_mah) / capacity).clamp(0.0, 1.0));
+        b.remaining = Some((initial - b.consumed_mah / capacity).clamp(0.0, 1.0));
     }
 
     fn situation(&self) -> Situation {
