@@ -5,8 +5,6 @@
 //! ground station would send them. Ground truth (`sim.flight.state`) is read
 //! only by the assertions.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::time::Duration;
 
 use dirigible::autopilot::params::{Params, Value};
@@ -29,33 +27,12 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{Vector2, Vector3};
 
-// --- Allocation counting, per thread, so parallel tests do not interfere.
-
-struct CountingAllocator;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: the caller upholds `alloc`'s contract.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: the caller upholds `dealloc`'s contract.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+mod allocations;
 
 #[global_allocator]
-static ALLOCATOR: CountingAllocator = CountingAllocator;
+static ALLOCATOR: allocations::Counting = allocations::Counting;
 
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
+use allocations::count as allocations;
 
 const HOME: (f64, f64, f64) = (47.397_742, 8.545_594, 488.0);
 const GCS: Sender = Sender {

@@ -6,8 +6,6 @@
 //! rates and noise densities. The filter is given only the HIL_SENSOR and
 //! HIL_GPS messages such a flight produces.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use dirigible::autopilot::estimator::{Estimate, Estimator, EstimatorConfig};
@@ -19,33 +17,12 @@ use mavlink::dialects::common::{HIL_GPS_DATA, HIL_SENSOR_DATA, HilSensorUpdatedF
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 
-// --- Allocation counting, per thread, so parallel tests do not interfere.
-
-struct CountingAllocator;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded to the system allocator unchanged.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: the caller upholds `alloc`'s contract.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: the caller upholds `dealloc`'s contract.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+mod allocations;
 
 #[global_allocator]
-static ALLOCATOR: CountingAllocator = CountingAllocator;
+static ALLOCATOR: allocations::Counting = allocations::Counting;
 
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
+use allocations::count as allocations;
 
 // --- The truth.
 

@@ -27,6 +27,20 @@ pub mod tcp;
 pub mod tlog;
 pub mod udp;
 
+/// What a blocking one-byte `peek` under a read timeout says about a socket:
+/// data waiting (or an error, which the caller's next `poll` reports), or
+/// nothing before the timeout.
+pub(crate) fn peeked_ready<T>(peek: std::io::Result<T>) -> bool {
+    use std::io::ErrorKind;
+    match peek {
+        Ok(_) => true,
+        Err(e) => !matches!(
+            e.kind(),
+            ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+        ),
+    }
+}
+
 pub use frame::{Decoder, Encoder, Frame, Header, RawFrame, decode_datagram, decode_frame};
 pub use mavlink::MavlinkVersion;
 pub use mavlink::dialects::common::MavMessage;

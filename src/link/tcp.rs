@@ -129,21 +129,8 @@ impl TcpServer {
             .set_read_timeout(Some(timeout.max(std::time::Duration::from_micros(1))))?;
         let ready = conn.stream.peek(&mut [0u8; 1]);
         conn.stream.set_nonblocking(true)?;
-        match ready {
-            Ok(_) => Ok(true),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::WouldBlock
-                        | io::ErrorKind::TimedOut
-                        | io::ErrorKind::Interrupted
-                ) =>
-            {
-                Ok(false)
-            }
-            // A reset connection is for `poll` to notice.
-            Err(_) => Ok(true),
-        }
+        // A reset connection is for `poll` to notice.
+        Ok(super::peeked_ready(ready))
     }
 
     fn accept(&mut self) -> io::Result<bool> {

@@ -215,20 +215,8 @@ impl UdpLink {
             .set_read_timeout(Some(timeout.max(Duration::from_micros(1))))?;
         let ready = self.socket.peek_from(&mut [0u8; 1]);
         self.socket.set_nonblocking(true)?;
-        match ready {
-            Ok(_) => Ok(true),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::WouldBlock
-                        | io::ErrorKind::TimedOut
-                        | io::ErrorKind::Interrupted
-                ) =>
-            {
-                Ok(false)
-            }
-            Err(_) => Ok(true),
-        }
+        // A reset connection is for `poll` to notice.
+        Ok(super::peeked_ready(ready))
     }
 
     /// Sends `message` to every peer, or to the fixed remote while there is
