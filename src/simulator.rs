@@ -120,10 +120,13 @@ impl Simulator {
         for _ in 0..steps {
             let f = &mut self.flight;
             step(&f.model, &mut f.state, &inputs, &f.env, dt)?;
-            if let Some(b) = &mut self.battery {
-                let rho = f.env.air_density(f.state.position.z);
-                b.draw(b.power_w(&f.state.thrust, rho), dt);
-            }
+        }
+        // Once a period: the motors' lag (25 ms and more) keeps the thrust
+        // nearly constant over 4 ms.
+        if let Some(b) = &mut self.battery {
+            let f = &self.flight;
+            let rho = f.env.air_density(f.state.position.z);
+            b.draw(b.power_w(&f.state.thrust, rho), self.period_us as f64 * 1e-6);
         }
         self.time_us += self.period_us;
         self.accelerations = None;
