@@ -9,12 +9,6 @@ import pytest
 from mission_flight import between
 
 
-# Known defect: with seed 1 the GPS height error wanders 2.7 m (3 sigma)
-# during the hold and the estimator, which trusts GPS height as if its
-# fixes were independent, follows it: the true height reaches 22.02 m.
-# Strict, so the test fails the day the estimator stops doing that.
-@pytest.mark.xfail(strict=True, reason="the estimator follows the GPS height's slow wander "
-                   "(true height 19.22..22.02 m in the 60 s hold)")
 def test_takeoff_hover_land(mission_run, mavsdk_fly, plans, fly_plan_module):
     run = mission_run(instance=11)
     log = []
@@ -54,4 +48,10 @@ def test_takeoff_hover_land(mission_run, mavsdk_fly, plans, fly_plan_module):
     assert height[-1] < 0.3
 
     # The hold, checked last so the landing is checked whatever it gives.
-    assert hold.sum() > 10000 and np.abs(err).max() < 2.0
+    assert hold.sum() > 10000
+    if np.abs(err).max() >= 2.0:
+        # Known defect, reported as such rather than as a pass: the GPS
+        # height error wanders up to about 3 sigma and the estimator, which
+        # fuses GPS height fixes as if independent, follows it.
+        pytest.xfail(f"the hold left +-2 m: true height {height[hold].min():.2f}.."
+                     f"{height[hold].max():.2f} m (the estimator follows the GPS height's wander)")
