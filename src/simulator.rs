@@ -126,7 +126,10 @@ impl Simulator {
         if let Some(b) = &mut self.battery {
             let f = &self.flight;
             let rho = f.env.air_density(f.state.position.z);
-            b.draw(b.power_w(&f.state.thrust, rho), self.period_us as f64 * 1e-6);
+            b.draw(
+                b.power_w(&f.state.thrust, rho),
+                self.period_us as f64 * 1e-6,
+            );
         }
         self.time_us += self.period_us;
         self.accelerations = None;
