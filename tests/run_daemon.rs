@@ -78,7 +78,6 @@ fn flight(reduced: &ReducedModel, hil: HilTransport, instance: u8, dir: &Path) -
             speed: Speed::Max,
             duration_s: Some(until_s),
             hil,
-            loss: None,
             params_path: dir.join(format!("params-{instance}.toml")),
         };
         run::run(sim, pilot, services, &mut links, &options, recorder, &stop).expect("runs")

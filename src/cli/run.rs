@@ -105,7 +105,6 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
         } else {
             HilTransport::InProcess
         },
-        loss,
         params_path,
     };
     let mut recorder = Recorder::new(

@@ -49,8 +49,6 @@ pub struct RunOptions {
     /// Stop after this much simulated time (None: until Ctrl-C).
     pub duration_s: Option<f64>,
     pub hil: HilTransport,
-    /// Deliberate datagram loss on the GCS and API links (tests).
-    pub loss: Option<Loss>,
     /// Where the parameters that differ from the defaults are kept.
     pub params_path: PathBuf,
 }

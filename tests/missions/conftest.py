@@ -5,7 +5,6 @@ port, the way a user's mission script connects."""
 import asyncio
 import pathlib
 import sys
-import time
 
 import pytest
 
@@ -33,7 +32,6 @@ class MissionRun:
         self.gcs = gcs
         self.speed = speed
         self.api_url = f"udpin://0.0.0.0:{14540 + instance}"
-        self.started = time.monotonic()
         self._truth = None
 
     def wall_timeout(self, sim_seconds):

@@ -23,8 +23,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 HOME = (47.397742, 8.545594, 488.0)
 
 # PX4 custom modes (main << 16 | sub << 24), as HEARTBEAT.custom_mode.
-AUTO = 4
-SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
+SUB_RTL = 5
 
 WGS84_A, WGS84_E2 = 6378137.0, 6.69437999014e-3
 

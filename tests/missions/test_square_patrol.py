@@ -113,7 +113,7 @@ def test_square_patrol_skyship500(mission_run, mavsdk_fly, plans, fly_plan_modul
     run = mission_run(instance=13, model="skyship500")
     fly_patrol(run, mavsdk_fly, plans, fly_plan_module, sim_seconds=1200)
     reached = [s for _, s in run.gcs.reached()]
-    truth = run.truth()
+    run.stop()  # flushes the tlog read below
     print("reached", reached)
     assert reached[: len(EXPECTED_REACHED)] == EXPECTED_REACHED
 

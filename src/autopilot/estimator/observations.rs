@@ -29,11 +29,7 @@ pub(super) fn position(
     axis: usize,
     variance: f64,
 ) -> Scalar {
-    Scalar {
-        innovation: z[axis] - predicted[axis],
-        h: unit(POS + axis, 1.0),
-        variance,
-    }
+    direct(POS + axis, z[axis] - predicted[axis], variance)
 }
 
 /// Component `axis` of a NED velocity measurement.
@@ -43,9 +39,14 @@ pub(super) fn velocity(
     axis: usize,
     variance: f64,
 ) -> Scalar {
+    direct(VEL + axis, z[axis] - predicted[axis], variance)
+}
+
+/// A measurement of one error state itself (H is a unit row).
+fn direct(state: usize, innovation: f64, variance: f64) -> Scalar {
     Scalar {
-        innovation: z[axis] - predicted[axis],
-        h: unit(VEL + axis, 1.0),
+        innovation,
+        h: unit(state, 1.0),
         variance,
     }
 }
