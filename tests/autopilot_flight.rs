@@ -78,11 +78,16 @@ struct Flight {
 
 impl Flight {
     fn new(model: &str, scenario_env: &str, params: &[(&str, Value)]) -> Self {
+        Self::seeded(model, scenario_env, params, 7)
+    }
+
+    /// A flight whose sensor noise and turbulence are drawn from `seed`.
+    fn seeded(model: &str, scenario_env: &str, params: &[(&str, Value)], seed: u64) -> Self {
         let loaded = config::load_model(model).expect("shipped model");
         let (reduced, _) = cache::load_or_build(&loaded, &CachePolicy::user_default(), &|_| {})
             .expect("model builds");
         let text = format!(
-            "model = \"{model}\"\nduration_s = 1.0\nseed = 7\n[initial]\non_ground = true\n\
+            "model = \"{model}\"\nduration_s = 1.0\nseed = {seed}\n[initial]\non_ground = true\n\
              [environment]\nground = true\n{scenario_env}\n"
         );
         let scenario = Scenario::parse(Source::new("test.toml", &text)).expect("scenario");
@@ -302,49 +307,62 @@ fn to_segment(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> f64 {
     (a + ab * t - p).norm()
 }
 
+/// Seeds the robustness tests fly: sensor noise and turbulence differ in each.
+const SEEDS: [u64; 5] = [7, 1, 2, 3, 4];
+
+fn seeds() -> Vec<u64> {
+    match std::env::var("SWEEP") {
+        Ok(n) => (1..=n.parse().unwrap()).collect(),
+        Err(_) => SEEDS.to_vec(),
+    }
+}
+
 #[test]
 fn takes_off_holds_and_lands() {
-    let mut f = Flight::new("cloudship", "", &[]);
-    f.arm();
-    let climb_s = f.takeoff(20.0);
-    let mut heights = Vec::new();
-    f.run_for(60.0, |f| {
-        heights.push(-f.truth_position().z);
-    });
-    let (lo, hi) = heights
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| {
-            (a.min(h), b.max(h))
+    let mut failures = Vec::new();
+    for seed in seeds() {
+        let mut f = Flight::seeded("cloudship", "", &[], seed);
+        f.arm();
+        let climb_s = f.takeoff(20.0);
+        let mut heights = Vec::new();
+        f.run_for(60.0, |f| {
+            heights.push(-f.truth_position().z);
         });
-    assert_eq!(f.request(Request::Land), Outcome::Accepted);
-    let mut touchdown_speed = None;
-    let mut was_airborne = true;
-    let landed_after = f.run_until(
-        240.0,
-        |f| {
-            let on_ground = f.sim.flight.state.anchors.iter().any(|a| a.is_some());
-            if on_ground && was_airborne && touchdown_speed.is_none() {
-                touchdown_speed = Some(f.truth_velocity_ned().z);
-            }
-            was_airborne = !on_ground;
-        },
-        |f| !f.pilot.status().armed,
-    );
-    println!(
-        "takeoff to 20 m in {climb_s:.1} s; holding 60 s: height {lo:.2} to {hi:.2} m; \
-         landed and disarmed after {landed_after:?} s, touch-down at {touchdown_speed:?} m/s"
-    );
-    assert!(lo > 18.0 && hi < 22.0);
-    assert!(landed_after.is_some(), "disarmed after landing");
-    assert!(touchdown_speed.expect("touched down") < 0.5);
-    // Status texts (armed, takeoff, landing, disarmed) are the only
-    // allocations of the whole flight: one or two each.
-    println!(
-        "allocations in Pilot::update over the flight: {}",
-        f.update_allocations
-    );
-    assert!(f.update_allocations <= 12);
-    assert_eq!(f.pilot.status().landed, LandedState::OnGround);
+        let (lo, hi) = heights
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| {
+                (a.min(h), b.max(h))
+            });
+        assert_eq!(f.request(Request::Land), Outcome::Accepted);
+        let mut touchdown_speed = None;
+        let mut was_airborne = true;
+        let landed_after = f.run_until(
+            240.0,
+            |f| {
+                let on_ground = f.sim.flight.state.anchors.iter().any(|a| a.is_some());
+                if on_ground && was_airborne && touchdown_speed.is_none() {
+                    touchdown_speed = Some(f.truth_velocity_ned().z);
+                }
+                was_airborne = !on_ground;
+            },
+            |f| !f.pilot.status().armed,
+        );
+        let touchdown = touchdown_speed.unwrap_or(f64::NAN);
+        println!(
+            "seed {seed}: takeoff to 20 m in {climb_s:.1} s; holding 60 s: height {lo:.2} to \
+             {hi:.2} m; landed and disarmed after {landed_after:?} s, touch-down at {touchdown:.3} m/s"
+        );
+        if !(lo > 18.0 && hi < 22.0 && landed_after.is_some() && touchdown < 0.5) {
+            failures.push(seed);
+        }
+        // Status texts (armed, takeoff, landing, disarmed) are the only
+        // allocations of the whole flight: one or two each.
+        assert!(f.update_allocations <= 12, "{}", f.update_allocations);
+        if landed_after.is_some() {
+            assert_eq!(f.pilot.status().landed, LandedState::OnGround);
+        }
+    }
+    assert!(failures.is_empty(), "seeds {failures:?} missed the hold or the landing");
 }
 
 /// The square patrol of the acceptance tests: takeoff to 20 m, four
@@ -509,46 +527,57 @@ fn flies_a_square_patrol_twice_and_returns() {
 /// report of the flight work).
 #[test]
 fn keeps_station_in_a_turbulent_wind() {
-    let mut f = Flight::new(
-        "cloudship",
-        "wind = { speed_mps = 3.0, from_deg = 270.0, w20_mps = 2.0, exceedance_probability = 0.01 }",
-        &[],
-    );
-    f.arm();
-    f.takeoff(20.0);
-    let point = GeoPoint {
-        alt_msl_m: HOME.2 + 20.0,
-        ..home()
-    };
-    assert_eq!(
-        f.request(Request::Reposition {
-            target: point,
-            speed_mps: None,
-            yaw_deg: None,
-        }),
-        Outcome::Accepted
-    );
-    f.run_for(60.0, |_| {});
-    let mut worst = 0.0f64;
-    let mut distances = Vec::new();
-    let mut heading_into_wind = Vec::new();
-    f.run_for(300.0, |f| {
-        let d = f.truth_position().xy().norm();
-        worst = worst.max(d);
-        distances.push(d);
-        // The wind blows from the west: the nose points west (270°).
-        let yaw = f.sim.flight.state.attitude.euler_angles().2.to_degrees();
-        heading_into_wind.push(((yaw - 270.0 + 540.0).rem_euclid(360.0) - 180.0).abs());
-    });
-    let wind = f.pilot.estimate().wind_ned;
-    println!(
-        "station keeping in 3 m/s wind, W20 2 m/s turbulence, 300 s: farthest {worst:.2} m, \
-         RMS {:.2} m from the point; nose {:.1}° RMS off the wind; estimated wind {wind:?}",
-        rms(&distances),
-        rms(&heading_into_wind)
-    );
-    assert!(worst < 15.0);
-    assert_eq!(f.pilot.status().mode, Px4Mode::HOLD);
+    let w20: f64 = std::env::var("W20").map_or(2.0, |v| v.parse().unwrap());
+    let mut failures = Vec::new();
+    for seed in seeds() {
+        let wind = format!(
+            "wind = {{ speed_mps = 3.0, from_deg = 270.0, w20_mps = {w20}, exceedance_probability = 0.01 }}"
+        );
+        let mut f = Flight::seeded("cloudship", &wind, &[], seed);
+        f.arm();
+        f.takeoff(20.0);
+        let point = GeoPoint {
+            alt_msl_m: HOME.2 + 20.0,
+            ..home()
+        };
+        assert_eq!(
+            f.request(Request::Reposition {
+                target: point,
+                speed_mps: None,
+                yaw_deg: None,
+            }),
+            Outcome::Accepted
+        );
+        f.run_for(60.0, |_| {});
+        let mut worst = 0.0f64;
+        let mut distances = Vec::new();
+        let mut heading_into_wind = Vec::new();
+        let mut power = Vec::new();
+        f.run_for(300.0, |f| {
+            let d = f.truth_position().xy().norm();
+            worst = worst.max(d);
+            distances.push(d);
+            // The wind blows from the west: the nose points west (270°).
+            let yaw = f.sim.flight.state.attitude.euler_angles().2.to_degrees();
+            heading_into_wind.push(((yaw - 270.0 + 540.0).rem_euclid(360.0) - 180.0).abs());
+            if let Some(r) = f.sim.power() {
+                power.push(r.voltage_v * r.current_a);
+            }
+        });
+        let wind = f.pilot.estimate().wind_ned.map(|w| w.xy().norm());
+        println!(
+            "seed {seed}: station keeping in 3 m/s wind, W20 {w20} m/s, 300 s: farthest {worst:.2} m, \
+             RMS {:.2} m from the point; nose {:.1}° RMS off the wind; estimated wind {wind:.2?} m/s; \
+             mean power {:.0} W",
+            rms(&distances),
+            rms(&heading_into_wind),
+            power.iter().sum::<f64>() / power.len().max(1) as f64
+        );
+        if worst >= 15.0 || f.pilot.status().mode != Px4Mode::HOLD {
+            failures.push(seed);
+        }
+    }
+    assert!(failures.is_empty(), "seeds {failures:?} lost the station");
 }
 
 /// The hull's yaw moment in a wind, from the simulator at small sideslip,
