@@ -577,6 +577,63 @@ mod tests {
         assert_eq!(sqrt_controller(f64::NAN, k, a), 0.0);
     }
 
+    /// The hull's first wet mode (8.2 Hz on the cloudship) as the IMU sees
+    /// it: a yaw-rate oscillation, and the attitude it integrates to. With
+    /// IMU_GYRO_CUTOFF at 2 Hz the yaw outputs carry what a second-order
+    /// Butterworth passes at 8.2 Hz (×0.059) of what they carry unfiltered.
+    #[test]
+    fn the_gyro_filter_keeps_a_hull_mode_out_of_the_yaw_outputs() {
+        let airframe = super::super::allocation::testing::cloudship();
+        let (fs, mode_hz, amplitude) = (250.0, 8.2, 0.01);
+        let yaw_output = |cutoff: f64| {
+            let mut c = Controller::new(&airframe, 500.0, fs, cutoff);
+            let params = Params::default();
+            let mut gains = Gains::from_params(&params);
+            gains.gyro_cutoff_hz = cutoff;
+            let sp = Setpoint {
+                yaw: Some(0.0),
+                ..Setpoint::still(0.0)
+            };
+            let (mut re, mut im, mut n) = (0.0, 0.0, 0);
+            // 41 whole periods after 5 s of settling.
+            let (settle, record) = (1250, 1250);
+            for i in 0..settle + record {
+                let w = std::f64::consts::TAU * mode_hz * f64::from(i) / fs;
+                let rate = amplitude * w.sin();
+                let yaw = -amplitude * w.cos() / (std::f64::consts::TAU * mode_hz);
+                c.gyro(rate, cutoff);
+                let nav = Navigation {
+                    attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+                    position: Vector3::zeros(),
+                    velocity: Vector3::zeros(),
+                    wind_ne: None,
+                    yaw_rate: c.yaw_rate(),
+                };
+                let out = c.update(&sp, &nav, &gains, 1.0 / fs);
+                if i >= settle {
+                    let m = out.allocation.yaw_moment;
+                    re += m * w.cos();
+                    im += m * w.sin();
+                    n += 1;
+                }
+            }
+            2.0 * re.hypot(im) / f64::from(n)
+        };
+        let (off, on) = (yaw_output(0.0), yaw_output(2.0));
+        let butterworth = 1.0 / (1.0 + (mode_hz / 2.0f64).powi(4)).sqrt();
+        println!(
+            "yaw moment at {mode_hz} Hz: {off:.3e} N·m unfiltered, {on:.3e} N·m filtered (×{:.4}); \
+             the Butterworth alone ×{butterworth:.4}",
+            on / off
+        );
+        assert!(off > 0.01, "unfiltered, the mode drives the yaw: {off} N·m");
+        assert!(
+            on < 1.5 * butterworth * off,
+            "filtered {on:.2e} N·m against {off:.2e} N·m unfiltered (×{:.3}, filter ×{butterworth:.3})",
+            on / off
+        );
+    }
+
     #[test]
     fn wrap() {
         assert!((wrap_pi(3.5 * std::f64::consts::PI) + 0.5 * std::f64::consts::PI).abs() < 1e-12);
