@@ -79,7 +79,9 @@ pub struct EstimatorConfig {
     pub default_declination_rad: f64,
     /// Barometer white noise per sample, Pa.
     pub baro_noise_pa: f64,
-    /// Random walk of the barometer's offset (weather), m/s/√Hz.
+    /// Random walk of the barometer's offset (weather), m/s/√Hz: the
+    /// simulator's barometer drifts by 0.1 Pa/√s (`BaroSpec`), 8.7e-3 m/√s
+    /// where ρg ≈ 11.5 Pa/m, near 500 m.
     pub baro_bias_noise: f64,
     /// Differential-pressure white noise per sample, Pa.
     pub diff_pressure_noise_pa: f64,
@@ -173,7 +175,7 @@ impl Default for EstimatorConfig {
             .expect("a valid date"),
             default_declination_rad: 0.0,
             baro_noise_pa: 10.0,
-            baro_bias_noise: 2e-3,
+            baro_bias_noise: 8.7e-3,
             diff_pressure_noise_pa: 1.0,
             wind_noise: 0.05,
             min_airspeed_m_s: 2.0,
