@@ -362,7 +362,10 @@ fn takes_off_holds_and_lands() {
             assert_eq!(f.pilot.status().landed, LandedState::OnGround);
         }
     }
-    assert!(failures.is_empty(), "seeds {failures:?} missed the hold or the landing");
+    assert!(
+        failures.is_empty(),
+        "seeds {failures:?} missed the hold or the landing"
+    );
 }
 
 /// The square patrol of the acceptance tests: takeoff to 20 m, four
