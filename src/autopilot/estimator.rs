@@ -14,6 +14,47 @@
 //! - Alignment at rest ([`alignment`]) and the origin of the local frame at
 //!   the first GPS fix that passes the quality checks.
 //!
+//! # Height
+//!
+//! Two sensors see height, with errors of different kinds. The barometer's
+//! is white over seconds (a few pascals, a fraction of a metre) plus an
+//! offset that drifts with the weather over minutes to hours: the state
+//! `b_h`, barometric minus true height, a random walk of density √q
+//! (`baro_bias_noise`). GPS height does not drift but wanders: the
+//! receiver's error is correlated over about a minute (the simulator's is a
+//! first-order Gauss–Markov process of σ 0.8 m and τ 60 s, `GpsSpec`), so
+//! ten fixes a second are not ten independent measurements. The barometer
+//! sees height plus `b_h` and GPS height alone, so only GPS can tell the two
+//! apart; both are fused whichever the reference, and what
+//! [`HeightReference`] (EKF2_HGT_REF) chooses is how much one fix weighs:
+//!
+//! - GPS: each fix counts as independent, with the variance σ² = epv² the
+//!   receiver reports, as EKF2 fuses its reference. `b_h`, and with the
+//!   barometer the height, follow GPS with a time constant of √(σ²Δt/q)
+//!   (Δt between fixes), half a minute with the defaults: the wander
+//!   reaches the height flown.
+//! - Barometer (the airship's default): each fix is fused with σ²·2τ/Δt
+//!   (τ = `gps_height_correlation_s`). Over times long against τ a
+//!   Gauss–Markov error of variance σ² averages like white noise of density
+//!   2σ²τ (its spectrum at zero frequency), and a fix every Δt is a sample
+//!   of that. The time constant becomes √(2σ²τ/q), about 17 minutes: the
+//!   wander of a minute hardly reaches the height flown, while over a long
+//!   flight the barometer's drift is taken out and the altitude above mean
+//!   sea level stays as right as GPS averaged over that time.
+//!
+//! In both modes the origin takes its altitude from the first good fix, so
+//! the altitude starts right to GPS accuracy; each fix is gated on σ² alone,
+//! so the GPS height's test ratio still says whether a fix agrees with the
+//! estimate within the receiver's accuracy; and after dead reckoning the
+//! height is reset to GPS only when GPS is the reference. EKF2 with
+//! EKF2_HGT_REF = baro differs in one point: it gives GPS height a bias
+//! estimate of its own (`HeightBiasEstimator`, `controlGnssHeightFusion`)
+//! and lets its altitude drift with the barometer; here the one offset
+//! keeps GPS able to correct it. Carrying the receiver's error as a state
+//! of its own would model the correlation exactly, but it could be told
+//! from `b_h` only by the same difference of time scales, at the cost of a
+//! state.
+//!
 //! Units are converted at the message boundary ([`messages`]); inside,
 //! everything is SI and NED. Everything is fixed-size, so an update
 //! allocates nothing, and nothing depends on wall-clock time.
@@ -83,6 +124,15 @@ pub struct EstimatorConfig {
     /// simulator's barometer drifts by 0.1 Pa/√s (`BaroSpec`), 8.7e-3 m/√s
     /// where ρg ≈ 11.5 Pa/m, near 500 m.
     pub baro_bias_noise: f64,
+    /// The sensor the height follows (EKF2_HGT_REF); see "Height" in the
+    /// module's documentation.
+    pub height_reference: HeightReference,
+    /// Correlation time of the receiver's height error, s: that of the
+    /// simulator's receiver (`GpsSpec::correlation_s`, a first-order
+    /// Gauss–Markov error), the order of the minute over which the
+    /// satellites' geometry, the atmosphere's delays and multipath change.
+    /// Weighs GPS height with the barometer as the reference.
+    pub gps_height_correlation_s: f64,
     /// Differential-pressure white noise per sample, Pa.
     pub diff_pressure_noise_pa: f64,
     /// Wind random walk, m/s²/√Hz (EKF2_WIND_NSD).
@@ -176,6 +226,8 @@ impl Default for EstimatorConfig {
             default_declination_rad: 0.0,
             baro_noise_pa: 10.0,
             baro_bias_noise: 8.7e-3,
+            height_reference: HeightReference::Baro,
+            gps_height_correlation_s: 60.0,
             diff_pressure_noise_pa: 1.0,
             wind_noise: 0.05,
             min_airspeed_m_s: 2.0,
@@ -211,6 +263,17 @@ impl Default for EstimatorConfig {
             max_position_std_m: 5.0,
         }
     }
+}
+
+/// The height source the estimate follows (EKF2_HGT_REF, whose 0 and 1
+/// these are).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeightReference {
+    /// Barometric height; GPS corrects only the barometer's slow offset.
+    Baro,
+    /// GPS height, each fix taken as independent; the barometer's offset
+    /// follows it.
+    Gps,
 }
 
 /// Aiding sources and their innovation checks.
@@ -452,7 +515,7 @@ impl Estimator {
             return;
         }
         self.gps_good_since_us.get_or_insert(now);
-        self.gps_last_good_us = Some(now);
+        let previous_good_us = self.gps_last_good_us.replace(now);
         if !self.running() {
             return;
         }
@@ -462,7 +525,10 @@ impl Estimator {
         match self.frame {
             None if self.gps_checked(now) => self.set_origin(&gps),
             None => {}
-            Some(frame) => self.fuse_gps(&gps, &frame),
+            Some(frame) => {
+                let interval_us = previous_good_us.map_or(u64::MAX, |t| now.saturating_sub(t));
+                self.fuse_gps(&gps, &frame, interval_us);
+            }
         }
     }
 
@@ -892,7 +958,7 @@ impl Estimator {
         self.gravity = normal_gravity(gps.position.lat_rad, gps.position.alt_m);
         self.frame = Some(frame);
         let (sigma_h, sigma_v) = self.gps_noise(gps);
-        self.reset_to_gps(&Vector3::zeros(), &gps.velocity_ned, sigma_h, sigma_v);
+        self.reset_to_gps(&Vector3::zeros(), &gps.velocity_ned, sigma_h, Some(sigma_v));
 
         let origin_alt = gps.position.alt_m;
         self.origin_alt_m = Some(origin_alt);
@@ -907,45 +973,53 @@ impl Estimator {
         self.p[(BARO_BIAS, BARO_BIAS)] = baro_var;
     }
 
-    /// Sets position and velocity to a fix (NED, at the delayed instant),
-    /// with its uncertainty and no correlation to the rest of the state.
+    /// Sets velocity and horizontal position to a fix (NED, at the delayed
+    /// instant), and the height too where `sigma_v` is given, each with its
+    /// uncertainty and no correlation to the rest of the state. Returns the
+    /// step in p_D (zero where the height is kept).
     fn reset_to_gps(
         &mut self,
         z_pos: &Vector3<f64>,
         z_vel: &Vector3<f64>,
         sigma_h: f64,
-        sigma_v: f64,
-    ) {
+        sigma_v: Option<f64>,
+    ) -> f64 {
         let now = self.now_us();
         let then = now.saturating_sub(seconds_to_us(self.cfg.gps_delay_s));
         let (p_then, v_then) = self
             .history
             .at(then)
             .unwrap_or((self.x.position, self.x.velocity));
-        let dp = z_pos - p_then;
+        let mut dp = z_pos - p_then;
+        if sigma_v.is_none() {
+            dp.z = 0.0;
+        }
         let dv = z_vel - v_then;
         self.x.position += dp;
         self.x.velocity += dv;
         self.history.shift(&dp, &dv);
-        for i in POS..POS + 3 {
+        let mut reset = |i: usize, var: f64| {
             self.p.row_mut(i).fill(0.0);
             self.p.column_mut(i).fill(0.0);
-        }
+            self.p[(i, i)] = var;
+        };
         for i in VEL..VEL + 3 {
-            self.p.row_mut(i).fill(0.0);
-            self.p.column_mut(i).fill(0.0);
-            self.p[(i, i)] = self.cfg.gps_velocity_noise_m_s.powi(2);
+            reset(i, self.cfg.gps_velocity_noise_m_s.powi(2));
         }
-        self.p[(POS, POS)] = sigma_h * sigma_h;
-        self.p[(POS + 1, POS + 1)] = sigma_h * sigma_h;
-        self.p[(POS + 2, POS + 2)] = sigma_v * sigma_v;
+        reset(POS, sigma_h * sigma_h);
+        reset(POS + 1, sigma_h * sigma_h);
+        if let Some(sigma_v) = sigma_v {
+            reset(POS + 2, sigma_v * sigma_v);
+        }
         // The reset stands for an accepted fix.
         self.fusion.gps_position.last_accepted_us = Some(now);
         self.fusion.gps_velocity.last_accepted_us = Some(now);
         self.fake_hold = None;
+        dp.z
     }
 
-    fn fuse_gps(&mut self, gps: &GpsSample, frame: &LocalFrame) {
+    /// Fuses a fix that came `interval_us` after the previous good one.
+    fn fuse_gps(&mut self, gps: &GpsSample, frame: &LocalFrame, interval_us: u64) {
         let now = self.now_us();
         let z_pos = frame.geodetic_to_ned(&gps.position);
         let (sigma_h, sigma_v) = self.gps_noise(gps);
@@ -953,7 +1027,15 @@ impl Estimator {
             // Back from a loss (or a run of rejections) longer than the
             // dead-reckoning timeout: the estimate has drifted by more than
             // the gate can tell, so start again from the fix, as EKF2 does.
-            self.reset_to_gps(&z_pos, &gps.velocity_ned, sigma_h, sigma_v);
+            // The height only if GPS is its reference: the barometer kept it
+            // all along (EKF2 resets height to its reference sensor alone).
+            let height = (self.cfg.height_reference == HeightReference::Gps).then_some(sigma_v);
+            let step = self.reset_to_gps(&z_pos, &gps.velocity_ned, sigma_h, height);
+            // The barometer has not changed its reading: with h_baro =
+            // h_origin − p_D + b_h its offset takes the step, so that it
+            // agrees with the new height (EKF2's resetVerticalPositionTo
+            // moves its baro bias the same way).
+            self.x.baro_bias += step;
             self.counters.gps_resets += 1;
             return;
         }
@@ -969,6 +1051,7 @@ impl Estimator {
             &[0, 1, 2],
             velocity,
             self.cfg.gps_velocity_gate,
+            1.0,
             |f| &mut f.gps_velocity,
         ) {
             return;
@@ -976,29 +1059,62 @@ impl Estimator {
         let horizontal = |past: &(Vector3<f64>, Vector3<f64>), axis| {
             observations::position(&z_pos, &past.0, axis, sigma_h * sigma_h)
         };
-        if !self.fuse_gps_group(then, &[0, 1], horizontal, self.cfg.gps_position_gate, |f| {
-            &mut f.gps_position
-        }) {
+        if !self.fuse_gps_group(
+            then,
+            &[0, 1],
+            horizontal,
+            self.cfg.gps_position_gate,
+            1.0,
+            |f| &mut f.gps_position,
+        ) {
             return;
         }
+        let Some(variance_factor) = self.gps_height_variance_factor(interval_us) else {
+            return;
+        };
         let vertical = |past: &(Vector3<f64>, Vector3<f64>), axis| {
             observations::position(&z_pos, &past.0, axis, sigma_v * sigma_v)
         };
-        self.fuse_gps_group(then, &[2], vertical, self.cfg.gps_position_gate, |f| {
-            &mut f.gps_height
-        });
+        self.fuse_gps_group(
+            then,
+            &[2],
+            vertical,
+            self.cfg.gps_position_gate,
+            variance_factor,
+            |f| &mut f.gps_height,
+        );
+    }
+
+    /// What a GPS height fix's variance is multiplied by when it is fused,
+    /// `interval_us` after the previous good fix ("Height" in the module's
+    /// documentation): 1 with GPS as the reference; with the barometer,
+    /// 2τ/Δt, so that the fixes of a time T together weigh as the T/2τ
+    /// independent ones the receiver's correlated error allows, but never
+    /// below 1, where fixes lie further apart than the error's memory. `None`
+    /// for a fix at the instant of the previous one, which adds nothing.
+    fn gps_height_variance_factor(&self, interval_us: u64) -> Option<f64> {
+        match self.cfg.height_reference {
+            HeightReference::Gps => Some(1.0),
+            HeightReference::Baro if interval_us == 0 => None,
+            HeightReference::Baro => {
+                let dt = interval_us as f64 * 1e-6;
+                Some((2.0 * self.cfg.gps_height_correlation_s / dt).max(1.0))
+            }
+        }
     }
 
     /// Gates the components `axes` of a GPS measurement together on their
     /// largest test ratio, then fuses them one by one, each against the
-    /// past state as corrected by the ones before. Returns false if a
-    /// numerical fault restarted the filter.
+    /// past state as corrected by the ones before and with the model's
+    /// variance times `variance_factor` (the gate takes it as it is).
+    /// Returns false if a numerical fault restarted the filter.
     fn fuse_gps_group(
         &mut self,
         then_us: u64,
         axes: &[usize],
         model: impl Fn(&(Vector3<f64>, Vector3<f64>), usize) -> Scalar,
         gate: f64,
+        variance_factor: f64,
         status: impl Fn(&mut Fusion) -> &mut FusionStatus,
     ) -> bool {
         let past =
@@ -1013,7 +1129,8 @@ impl Estimator {
             return true;
         }
         axes.iter().all(|&axis| {
-            let obs = model(&past(&self.history, &self.x), axis);
+            let mut obs = model(&past(&self.history, &self.x), axis);
+            obs.variance *= variance_factor;
             self.fuse(&obs)
         })
     }
@@ -1195,5 +1312,169 @@ mod tests {
         }
         let est = e.estimate();
         assert!(est.origin.is_none() && !est.health.gps_ok);
+    }
+}
+
+/// The height reference, with a vehicle standing still at Zurich whose
+/// barometer or GPS height moves while it does not.
+#[cfg(test)]
+mod height_tests {
+    use super::*;
+    use mavlink::dialects::common::HilSensorUpdatedFlags;
+
+    const HOME_ALT_M: f64 = 488.0;
+    /// Long enough for the offset's variance to come near its steady state:
+    /// with the barometer as the reference its time constant is about 17
+    /// minutes ("Height" in the module's documentation).
+    const SETTLE_S: f64 = 1_800.0;
+
+    fn with_reference(height_reference: HeightReference) -> Estimator {
+        Estimator::new(EstimatorConfig {
+            height_reference,
+            ..EstimatorConfig::default()
+        })
+    }
+
+    /// Still at home from `from_s` to `to_s`: HIL_SENSOR every 10 ms with
+    /// the barometer reading `baro_high_m(t)` above the true height, and a
+    /// good fix (epv 0.8 m) every 100 ms `gps_high_m(t)` above it, or none
+    /// where that is `None`.
+    fn stay(
+        e: &mut Estimator,
+        (from_s, to_s): (f64, f64),
+        baro_high_m: impl Fn(f64) -> f64,
+        gps_high_m: impl Fn(f64) -> Option<f64>,
+    ) {
+        let step_us = 10_000;
+        let first = (from_s * 1e6) as u64 / step_us;
+        let last = (to_s * 1e6) as u64 / step_us;
+        for i in first..last {
+            let time_usec = i * step_us;
+            let t = time_usec as f64 * 1e-6;
+            let pressure = isa(HOME_ALT_M + baro_high_m(t), 0.0).pressure_pa;
+            e.update_sensor(&HIL_SENSOR_DATA {
+                time_usec,
+                zacc: -9.806,
+                xmag: 0.216,
+                ymag: 0.0125,
+                zmag: 0.43,
+                abs_pressure: (pressure / 100.0) as f32,
+                temperature: 15.0,
+                fields_updated: HilSensorUpdatedFlags::from_bits_retain(0x1fff),
+                ..HIL_SENSOR_DATA::DEFAULT
+            });
+            if i % 10 == 0
+                && let Some(high) = gps_high_m(t)
+            {
+                e.update_gps(&HIL_GPS_DATA {
+                    lat: 473_977_420,
+                    lon: 85_455_940,
+                    alt: ((HOME_ALT_M + high) * 1000.0).round() as i32,
+                    eph: 80,
+                    epv: 80,
+                    fix_type: 3,
+                    satellites_visible: 12,
+                    ..HIL_GPS_DATA::DEFAULT
+                });
+            }
+        }
+    }
+
+    fn altitude(e: &Estimator) -> f64 {
+        e.estimate().global.expect("an origin").alt_msl_m
+    }
+
+    /// GPS height wandering 3 m up over a minute and staying there for
+    /// another, as the receiver's error does, while the barometer says the
+    /// vehicle has not moved: the height follows it with GPS as the
+    /// reference and hardly moves with the barometer.
+    #[test]
+    fn gps_wander_moves_the_height_only_with_gps_as_the_reference() {
+        let wander = |t: f64| Some(3.0 * ((t - SETTLE_S) / 60.0).clamp(0.0, 1.0));
+        let moved = |reference| {
+            let mut e = with_reference(reference);
+            stay(&mut e, (0.0, SETTLE_S), |_| 0.0, |_| Some(0.0));
+            let before = altitude(&e);
+            let mut farthest: f64 = 0.0;
+            for s in 0..120 {
+                let t = SETTLE_S + f64::from(s);
+                stay(&mut e, (t, t + 1.0), |_| 0.0, wander);
+                farthest = farthest.max((altitude(&e) - before).abs());
+            }
+            farthest
+        };
+        let (baro, gps) = (moved(HeightReference::Baro), moved(HeightReference::Gps));
+        assert!(baro < 0.3, "baro reference: {baro} m");
+        assert!(gps > 2.4, "GPS reference: {gps} m");
+    }
+
+    /// The barometer drifting 2 m high over ten minutes (the weather, about
+    /// 0.2 hPa) while GPS stays right: with the barometer as the reference
+    /// the height first follows it, and GPS takes the drift back out over
+    /// the following tens of minutes, into the offset.
+    #[test]
+    fn gps_corrects_a_slow_baro_drift_with_the_baro_as_the_reference() {
+        let mut e = with_reference(HeightReference::Baro);
+        let drift = |t: f64| 2.0 * ((t - 60.0) / 600.0).clamp(0.0, 1.0);
+        stay(&mut e, (0.0, 60.0), drift, |_| Some(0.0));
+        // The origin took its altitude from GPS.
+        assert!((altitude(&e) - HOME_ALT_M).abs() < 0.1, "{}", altitude(&e));
+        stay(&mut e, (60.0, 660.0), drift, |_| Some(0.0));
+        let after_drift = altitude(&e) - HOME_ALT_M;
+        stay(&mut e, (660.0, 3_600.0), drift, |_| Some(0.0));
+        let after_hour = altitude(&e) - HOME_ALT_M;
+        let est = e.estimate();
+        assert!(after_drift > 0.5, "{after_drift} m");
+        assert!(after_hour.abs() < 0.2, "{after_hour} m");
+        assert!(
+            (est.baro_bias_m - drift(3_600.0)).abs() < 0.2,
+            "{}",
+            est.baro_bias_m
+        );
+        assert!(est.fusion.gps_height.rejected == 0);
+    }
+
+    /// Weighted as little as it is, a fix is still gated on the receiver's
+    /// own accuracy: a height 10 m off (12.5 epv) is rejected and counted.
+    #[test]
+    fn a_gps_height_jump_is_rejected_with_the_baro_as_the_reference() {
+        let mut e = with_reference(HeightReference::Baro);
+        stay(&mut e, (0.0, 60.0), |_| 0.0, |_| Some(0.0));
+        let before = e.estimate().fusion.gps_height;
+        let jump = |t: f64| {
+            Some(if (60.0..60.05).contains(&t) {
+                10.0
+            } else {
+                0.0
+            })
+        };
+        stay(&mut e, (60.0, 60.1), |_| 0.0, jump);
+        let after = e.estimate().fusion.gps_height;
+        assert_eq!(after.rejected, before.rejected + 1);
+        assert!(after.test_ratio > 1.0, "{}", after.test_ratio);
+        stay(&mut e, (60.1, 61.0), |_| 0.0, |_| Some(0.0));
+        assert!(e.estimate().fusion.gps_height.test_ratio < 1.0);
+    }
+
+    /// Back from a GPS loss longer than the dead-reckoning timeout, position
+    /// is reset to the fix, and the height too only with GPS as the
+    /// reference: with the barometer it kept the height meanwhile.
+    #[test]
+    fn after_a_gps_loss_the_height_is_reset_only_to_its_reference() {
+        let reset_by = |reference| {
+            let mut e = with_reference(reference);
+            stay(&mut e, (0.0, 60.0), |_| 0.0, |_| Some(0.0));
+            let before = altitude(&e);
+            stay(&mut e, (60.0, 70.0), |_| 0.0, |_| None);
+            stay(&mut e, (70.0, 71.0), |_| 0.0, |_| Some(3.0));
+            assert_eq!(e.estimate().counters.gps_resets, 1);
+            altitude(&e) - before
+        };
+        let (baro, gps) = (
+            reset_by(HeightReference::Baro),
+            reset_by(HeightReference::Gps),
+        );
+        assert!(baro.abs() < 0.1, "baro reference: {baro} m");
+        assert!((gps - 3.0).abs() < 0.1, "GPS reference: {gps} m");
     }
 }

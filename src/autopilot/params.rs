@@ -171,6 +171,12 @@ pub const TABLE: &[Def] = &[
     float("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Disarm this long after landing; -1: never"),
     int("COM_DL_LOSS_T", 10, 5.0, 300.0, "s", "Silence after which the data link counts as lost"),
     int("COM_LOW_BAT_ACT", 0, 0.0, 3.0, "", "Low battery action: 0 warn, 2 land, 3 return at critical, land at emergency"),
+    // PX4's default is GPS (1). The airship's is the barometer: over minutes
+    // it is far steadier than GPS height, which wanders by a metre or more
+    // over a minute, and a hold or a station kept is a matter of minutes;
+    // GPS still corrects the barometer's slow drift (see "Height" in the
+    // estimator's documentation).
+    int("EKF2_HGT_REF", 0, 0.0, 1.0, "", "Height reference: 0 barometer, 1 GPS (applies at the next start)"),
     int("GF_ACTION", 2, 0.0, 5.0, "", "Geofence breach action: 0 none, 1 warn, 2 hold, 3 return, 4 terminate, 5 land"),
     float("GF_MAX_HOR_DIST", 0.0, 0.0, 1.0e5, "m", "Largest horizontal distance from home; 0: no limit"),
     float("GF_MAX_VER_DIST", 0.0, 0.0, 1.0e4, "m", "Largest height above home; 0: no limit"),

@@ -20,7 +20,7 @@ use super::commander::{
     Action, BatteryLevel, CommanderState, Situation, Transition, link_lost, prearm_failure,
 };
 use super::control::{Controller, Gains, Navigation, Vertical};
-use super::estimator::{Estimate, Estimator, EstimatorConfig};
+use super::estimator::{Estimate, Estimator, EstimatorConfig, HeightReference};
 use super::guidance::{Context, Event, Guidance, Hold, Return, Task};
 use super::params::Params;
 use super::{
@@ -73,7 +73,7 @@ impl Pilot {
     /// its airframe through its CA_* parameters), never its state. `home`:
     /// the configured home, used until GPS gives one.
     pub fn new(airframe: &Airframe, params: &Params, home: GeoPoint) -> Self {
-        let estimator = Estimator::new(EstimatorConfig::default());
+        let estimator = Estimator::new(estimator_config(params));
         let estimate = estimator.estimate();
         let cutoff = f64::from(params.float("IMU_GYRO_CUTOFF"));
         Pilot {
@@ -619,6 +619,21 @@ impl Commander for Pilot {
     }
 }
 
+/// The estimator's configuration: its defaults, and what the parameters
+/// set. Read once, when the pilot starts: PX4 too needs a reboot for
+/// EKF2_HGT_REF.
+fn estimator_config(params: &Params) -> EstimatorConfig {
+    let height_reference = match params.int("EKF2_HGT_REF") {
+        0 => HeightReference::Baro,
+        // The table's range leaves 1 only.
+        _ => HeightReference::Gps,
+    };
+    EstimatorConfig {
+        height_reference,
+        ..EstimatorConfig::default()
+    }
+}
+
 fn fix_type(v: u8) -> GpsFixType {
     use GpsFixType::*;
     match v {
@@ -640,4 +655,20 @@ fn finite(x: f64) -> f64 {
 
 fn finite3(v: Vector3<f64>) -> Vector3<f64> {
     Vector3::new(finite(v.x), finite(v.y), finite(v.z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::params::Value;
+    use super::*;
+
+    #[test]
+    fn ekf2_hgt_ref_chooses_the_height_reference() {
+        let mut params = Params::default();
+        let reference = |p: &Params| estimator_config(p).height_reference;
+        assert_eq!(reference(&params), HeightReference::Baro);
+        params.set("EKF2_HGT_REF", Value::Int(1)).expect("in range");
+        assert_eq!(reference(&params), HeightReference::Gps);
+        assert!(params.set("EKF2_HGT_REF", Value::Int(2)).is_err());
+    }
 }
