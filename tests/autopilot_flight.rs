@@ -230,8 +230,17 @@ impl Flight {
         );
     }
 
+    /// Altitude above mean sea level `height` above home, home as the
+    /// vehicle reports it (HOME_POSITION, set at arming): what a ground
+    /// station adds a relative altitude to. The simulator's own home
+    /// altitude would carry the first GPS fix's error into the height flown.
+    fn above_home(&self, height: f64) -> f64 {
+        let home = self.pilot.status().home.expect("home is set");
+        home.position.alt_msl_m + height
+    }
+
     fn takeoff(&mut self, height: f64) -> f64 {
-        let alt = HOME.2 + height;
+        let alt = self.above_home(height);
         assert_eq!(
             self.request(Request::Takeoff { alt_msl_m: alt }),
             Outcome::Accepted
@@ -545,10 +554,9 @@ fn keep_station(seed: u64, initial: &str, w20: f64) -> Station {
     let mut f = Flight::seeded("cloudship", initial, &wind, &[], seed);
     f.arm();
     let mut takeoff_drift = 0.0f64;
+    let alt = f.above_home(20.0);
     assert_eq!(
-        f.request(Request::Takeoff {
-            alt_msl_m: HOME.2 + 20.0
-        }),
+        f.request(Request::Takeoff { alt_msl_m: alt }),
         Outcome::Accepted
     );
     f.run_until(
@@ -558,7 +566,7 @@ fn keep_station(seed: u64, initial: &str, w20: f64) -> Station {
     )
     .expect("takeoff completes");
     let point = GeoPoint {
-        alt_msl_m: HOME.2 + 20.0,
+        alt_msl_m: f.above_home(20.0),
         ..home()
     };
     assert_eq!(
@@ -677,7 +685,7 @@ fn go_north(f: &mut Flight, north: f64) {
     let target = GeoPoint {
         lat_deg: f64::from(lat) * 1e-7,
         lon_deg: f64::from(lon) * 1e-7,
-        alt_msl_m: HOME.2 + 20.0,
+        alt_msl_m: f.above_home(20.0),
     };
     assert_eq!(
         f.request(Request::Reposition {

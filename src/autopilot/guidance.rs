@@ -429,6 +429,21 @@ impl Guidance {
         self.task = Task::Hold(hold);
     }
 
+    /// A takeoff just done: hold where the ship can stop, at the takeoff's
+    /// altitude rather than the one it has reached (within ALT_REACHED of
+    /// it), as PX4's navigator turns the takeoff item into a loiter at the
+    /// item's own altitude (`Takeoff::on_active`).
+    pub fn hold_after_takeoff(&mut self, ctx: &Context) {
+        let takeoff_down = match self.task {
+            Task::Takeoff { down, .. } => Some(down),
+            _ => None,
+        };
+        self.hold(ctx, None);
+        if let (Task::Hold(h), Some(down)) = (&mut self.task, takeoff_down) {
+            h.target.z = down;
+        }
+    }
+
     pub fn takeoff(&mut self, ctx: &Context, alt_msl: f64) {
         let down = ctx.home.z - (alt_msl - ctx.home_alt_msl);
         self.task = Task::Takeoff { xy: ctx.xy(), down };

@@ -419,7 +419,7 @@ impl Pilot {
                         self.commander.mode = Px4Mode::HOLD;
                         self.commander
                             .say(MavSeverity::MAV_SEVERITY_INFO, "Takeoff complete");
-                        self.guidance.hold(&ctx, None);
+                        self.guidance.hold_after_takeoff(&ctx);
                     }
                 }
                 Event::Landed => self.commander.touched_down(now),
