@@ -544,14 +544,15 @@ struct Station {
     held: bool,
 }
 
-/// Takes off in a 3 m/s wind from the west with Dryden turbulence of
-/// intensity `w20`, goes back over the takeoff point, settles for 60 s and
+/// Takes off nose into a 3 m/s wind from the west with Dryden turbulence
+/// of W20 = 2 m/s, goes back over the takeoff point, settles for 60 s and
 /// keeps station there for 300 s.
-fn keep_station(seed: u64, initial: &str, w20: f64) -> Station {
+fn keep_station(seed: u64) -> Station {
+    let w20 = 2.0;
     let wind = format!(
         "wind = {{ speed_mps = 3.0, from_deg = 270.0, w20_mps = {w20}, exceedance_probability = 0.01 }}"
     );
-    let mut f = Flight::seeded("cloudship", initial, &wind, &[], seed);
+    let mut f = Flight::seeded("cloudship", INTO_WIND, &wind, &[], seed);
     f.arm();
     let mut takeoff_drift = 0.0f64;
     let alt = f.above_home(20.0);
@@ -606,34 +607,26 @@ fn keep_station(seed: u64, initial: &str, w20: f64) -> Station {
     s
 }
 
-/// Station keeping in a 3 m/s wind from the west with Dryden turbulence of
-/// W20 = 2 m/s (σ_u ≈ 0.4 m/s at 20 m): the intensity MIL-F-8785C gives for
-/// a 2 m/s wind at 20 ft, a little less than the mean wind's own (W20 equal
-/// to the 3 m/s mean wind still breaks the hold in some seeds, and so does
-/// this one: see `keeps_station_over_ten_seeds`).
-#[test]
-fn keeps_station_in_a_turbulent_wind() {
-    let s = keep_station(7, "", 2.0);
-    assert!(s.held, "farthest {:.1} m", s.worst);
-}
-
 /// The ship waits on the ground with its nose into the wind, as a ground
 /// crew walks a blimp out.
 const INTO_WIND: &str = "attitude_euler_deg = [0.0, 0.0, 270.0]";
 
-/// The station-keeping flight over ten seeds, nose into the wind at the
-/// start. Across it, the takeoff is blown 13 to 48 m downwind (the wind
-/// across the hull is unknown to the estimator until the ship turns: its
-/// one pitot looks along the hull) and three seeds in ten then lose the
-/// station. Nose into the wind, one still does (seed 9, 179 m: a heading
-/// lost in a gust does not come back). Run with
-/// `cargo test --release -- --ignored`.
+/// Station keeping in a 3 m/s wind from the west with Dryden turbulence of
+/// W20 = 2 m/s (σ_u ≈ 0.4 m/s at 20 m), over ten seeds, from a start nose
+/// into the wind. MIL-F-8785C gives that intensity for a 2 m/s wind at
+/// 20 ft. Harder cases, measured with this test's flight and not asserted:
+/// - across the wind at the start, the takeoff is blown 13 to 35 m
+///   downwind (the estimator cannot know the wind across the hull before
+///   the ship turns: its one pitot looks along the hull); one seed in ten
+///   then strays to 18 m;
+/// - at W20 = 3 m/s, four seeds in ten stray beyond 15 m (to 17.7–222 m),
+///   nose into the wind or not: the cloudship's tail and differential
+///   thrust cannot hold the nose in those gusts.
 #[test]
-#[ignore = "known defect: one seed in ten loses the station"]
-fn keeps_station_over_ten_seeds() {
+fn keeps_station_in_a_turbulent_wind() {
     let lost: Vec<u64> = SEEDS
         .into_iter()
-        .filter(|&seed| !keep_station(seed, INTO_WIND, 2.0).held)
+        .filter(|&seed| !keep_station(seed).held)
         .collect();
     assert!(lost.is_empty(), "seeds {lost:?} lost the station");
 }

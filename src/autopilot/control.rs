@@ -256,6 +256,10 @@ const HEADING_FROM_AIR_OFF: f64 = 0.3;
 /// Largest crab angle off the upwind heading while holding against the
 /// wind, rad: corrects a cross-wind error at |w| sin 35° ≈ 0.6 |w|.
 const MAX_CRAB: f64 = 0.61;
+/// The sideslip a gust puts on the hull that the yaw authority must still
+/// master at the largest air speed asked for, rad: 15°, about 1.5 σ of the
+/// cross-gusts of W20 = 3 m/s turbulence (σ_v ≈ 0.5 m/s) at a 3 m/s wind.
+const DESIGN_SIDESLIP: f64 = 0.26;
 /// Fraction of the yaw authority the heading loop plans to brake with,
 /// leaving the rest to the rate loop's disturbance rejection.
 const YAW_BRAKE_SHARE: f64 = 0.5;
@@ -280,6 +284,15 @@ pub struct Controller {
     yaw_integral: f64,
     heading: Option<f64>,
     heading_from_air: bool,
+    /// The largest air speed the speed loop asks for, m/s: where the hull's
+    /// Munk moment at DESIGN_SIDESLIP, ½ (m₂ − m₁) V² sin 2β, equals the
+    /// yaw authority (tail and full differential thrust at zero tilt).
+    /// Faster, a gust turns the nose further than the tail can bring it
+    /// back, the hold ends in a yaw limit cycle of ±70° that drifts
+    /// downwind (seen on the cloudship, whose limit is about 3.8 m/s, in a
+    /// 3 m/s wind when it pushed back from 30 m downwind at 7 m/s through
+    /// the air).
+    airspeed_max: f64,
 }
 
 /// What the controllers did, for telemetry and tests.
@@ -294,9 +307,17 @@ pub struct ControlOutput {
 impl Controller {
     /// `sample_hz`: the gyro's rate (HIL_SENSOR, 250 Hz).
     pub fn new(airframe: &Airframe, home_altitude_m: f64, sample_hz: f64, cutoff_hz: f64) -> Self {
+        let plant = Plant::new(airframe, home_altitude_m);
+        let allocator = Allocator::new(airframe);
+        let airspeed_max = if plant.munk > 0.0 {
+            (2.0 * allocator.yaw_authority(0.0) / (plant.munk * (2.0 * DESIGN_SIDESLIP).sin()))
+                .sqrt()
+        } else {
+            f64::INFINITY
+        };
         Controller {
-            plant: Plant::new(airframe, home_altitude_m),
-            allocator: Allocator::new(airframe),
+            plant,
+            allocator,
             gyro_z: LowPass2::new(sample_hz, cutoff_hz),
             velocity_filter: [LowPass2::new(sample_hz, cutoff_hz); 3],
             attitude_filter: [LowPass2::new(sample_hz, cutoff_hz); 4],
@@ -307,7 +328,13 @@ impl Controller {
             yaw_integral: 0.0,
             heading: None,
             heading_from_air: false,
+            airspeed_max,
         }
+    }
+
+    /// The largest air speed the speed loop asks for, m/s.
+    pub fn airspeed_max(&self) -> f64 {
+        self.airspeed_max
     }
 
     pub fn plant(&self) -> &Plant {
@@ -448,7 +475,11 @@ impl Controller {
         // is round (how blimp pilots turn into the wind).
         let heading_err = wrap_pi(heading_sp - psi);
         let alignment = heading_err.cos().max(0.0).powi(2);
-        let speed_sp = wind.dot(&along) + (v_air.dot(&along) * alignment).max(0.0);
+        // And never faster through the air than the ship can still steer
+        // (`Controller::airspeed_max`), unless the wind itself is faster:
+        // below its speed the ship would be blown off for good.
+        let v_max = self.airspeed_max.max(wind.norm());
+        let speed_sp = wind.dot(&along) + (v_air.dot(&along) * alignment).min(v_max).max(0.0);
         let speed_err = speed_sp - v_ground.dot(&along);
         // The integral holds the drag of flying through the air along the
         // heading; drifting with the air while the nose comes round there
@@ -632,6 +663,41 @@ mod tests {
             "filtered {on:.2e} N·m against {off:.2e} N·m unfiltered (×{:.3}, filter ×{butterworth:.3})",
             on / off
         );
+    }
+
+    /// Asked for a ground speed beyond what it can steer at, the ship flies
+    /// at its largest steerable air speed; in a wind faster than that, at
+    /// the wind's speed through the air, so that it is not blown away.
+    #[test]
+    fn the_speed_asked_for_stays_where_the_tail_can_steer() {
+        let airframe = super::super::allocation::testing::cloudship();
+        let mut c = Controller::new(&airframe, 500.0, 250.0, 2.0);
+        let v_max = c.airspeed_max();
+        println!("cloudship: largest steerable air speed {v_max:.2} m/s");
+        assert!(v_max > 1.0 && v_max < 10.0);
+        let gains = Gains::from_params(&Params::default());
+        let fly = |c: &mut Controller, wind: Option<Vector2<f64>>| {
+            let sp = Setpoint {
+                velocity_ne: Vector2::new(10.0, 0.0),
+                ..Setpoint::still(0.0)
+            };
+            let nav = Navigation {
+                attitude: UnitQuaternion::identity(),
+                position: Vector3::zeros(),
+                velocity: Vector3::zeros(),
+                wind_ne: wind,
+                yaw_rate: 0.0,
+            };
+            let mut out = c.update(&sp, &nav, &gains, 0.004);
+            for _ in 0..2500 {
+                out = c.update(&sp, &nav, &gains, 0.004);
+            }
+            out.speed_sp
+        };
+        assert!((fly(&mut c, None) - v_max).abs() < 1e-9);
+        // In a head wind of twice that it holds its ground.
+        let head = Vector2::new(-2.0 * v_max, 0.0);
+        assert!(fly(&mut c, Some(head)).abs() < 1e-9);
     }
 
     #[test]

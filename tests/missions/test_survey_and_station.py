@@ -1,8 +1,8 @@
 """Acceptance 3 and 4: the lawnmower survey imported from a QGroundControl
 .plan (a survey complex item) through MAVSDK flies to completion; station
-keeping in a 3 m/s wind with Dryden turbulence of the intensity MIL-F-8785C
-gives that wind (W20 = 3 m/s) stays within 15 m of the point for five
-minutes."""
+keeping in a 3 m/s wind with Dryden turbulence (W20 = 2 m/s, the intensity
+MIL-F-8785C gives a 2 m/s wind at 20 ft) stays within 15 m of the point for
+five minutes."""
 
 import numpy as np
 

@@ -4,7 +4,6 @@ from `missions/takeoff_hover_land.plan` through MAVSDK, judged on the
 simulator's ground truth."""
 
 import numpy as np
-import pytest
 
 from mission_flight import between
 
@@ -47,11 +46,6 @@ def test_takeoff_hover_land(mission_run, mavsdk_fly, plans, fly_plan_module):
     assert last_mode[2] is False, modes
     assert height[-1] < 0.3
 
-    # The hold, checked last so the landing is checked whatever it gives.
+    # The hold.
     assert hold.sum() > 10000
-    if np.abs(err).max() >= 2.0:
-        # Known defect, reported as such rather than as a pass: the GPS
-        # height error wanders up to about 3 sigma and the estimator, which
-        # fuses GPS height fixes as if independent, follows it.
-        pytest.xfail(f"the hold left +-2 m: true height {height[hold].min():.2f}.."
-                     f"{height[hold].max():.2f} m (the estimator follows the GPS height's wander)")
+    assert np.abs(err).max() < 2.0
