@@ -539,33 +539,29 @@ struct Station {
     rms: f64,
     /// RMS of the nose's angle off the wind, degrees.
     nose_off_wind: f64,
-    /// Farthest the takeoff was blown off, m.
-    takeoff_drift: f64,
+    /// How far the wind had pushed the ship along the ground by the time
+    /// it armed, and how long the way back to the point took, m and s.
+    blown_on_ground: f64,
+    back_after: f64,
     held: bool,
 }
 
-/// Takes off nose into a 3 m/s wind from the west with Dryden turbulence
-/// of W20 = 2 m/s, goes back over the takeoff point, settles for 60 s and
-/// keeps station there for 300 s.
-fn keep_station(seed: u64) -> Station {
-    let w20 = 2.0;
+/// Takes off in a 3 m/s wind from the west with Dryden turbulence of
+/// intensity `w20`, flies back to the takeoff point and, once within 3 m
+/// of it, keeps station there for 300 s.
+///
+/// The ship waits for its pre-arm checks on the ground, nose north and
+/// unmoored: its heaviness (about 3 N) holds it by friction against much
+/// less than the wind's drag on the hull, so by the time it arms it has
+/// been blown 4 to 22 m east (seeds 1 to 10), as an unmoored blimp would.
+fn keep_station(seed: u64, w20: f64) -> Station {
     let wind = format!(
         "wind = {{ speed_mps = 3.0, from_deg = 270.0, w20_mps = {w20}, exceedance_probability = 0.01 }}"
     );
-    let mut f = Flight::seeded("cloudship", INTO_WIND, &wind, &[], seed);
+    let mut f = Flight::seeded("cloudship", "", &wind, &[], seed);
     f.arm();
-    let mut takeoff_drift = 0.0f64;
-    let alt = f.above_home(20.0);
-    assert_eq!(
-        f.request(Request::Takeoff { alt_msl_m: alt }),
-        Outcome::Accepted
-    );
-    f.run_until(
-        120.0,
-        |f| takeoff_drift = takeoff_drift.max(f.truth_position().xy().norm()),
-        |f| f.pilot.status().mode == Px4Mode::HOLD,
-    )
-    .expect("takeoff completes");
+    let blown_on_ground = f.truth_position().xy().norm();
+    f.takeoff(20.0);
     let point = GeoPoint {
         alt_msl_m: f.above_home(20.0),
         ..home()
@@ -578,7 +574,9 @@ fn keep_station(seed: u64) -> Station {
         }),
         Outcome::Accepted
     );
-    f.run_for(60.0, |_| {});
+    let back_after = f
+        .run_until(300.0, |_| {}, |f| f.truth_position().xy().norm() < 3.0)
+        .unwrap_or(f64::INFINITY);
     let mut worst = 0.0f64;
     let mut distances = Vec::new();
     let mut heading_into_wind = Vec::new();
@@ -595,38 +593,42 @@ fn keep_station(seed: u64) -> Station {
         worst,
         rms: rms(&distances),
         nose_off_wind: rms(&heading_into_wind),
-        takeoff_drift,
-        held: worst < 15.0 && f.pilot.status().mode == Px4Mode::HOLD,
+        blown_on_ground,
+        back_after,
+        held: back_after.is_finite() && worst < 15.0 && f.pilot.status().mode == Px4Mode::HOLD,
     };
     println!(
         "seed {seed}: station keeping in 3 m/s wind, W20 {w20} m/s, 300 s: farthest {:.2} m, RMS \
          {:.2} m from the point; nose {:.1}° RMS off the wind; estimated wind {wind:.2?} m/s; \
-         blown up to {:.1} m off in the takeoff",
-        s.worst, s.rms, s.nose_off_wind, s.takeoff_drift
+         blown {:.1} m on the ground, back at the point {:.0} s after the reposition",
+        s.worst, s.rms, s.nose_off_wind, s.blown_on_ground, s.back_after
     );
     s
 }
 
-/// The ship waits on the ground with its nose into the wind, as a ground
-/// crew walks a blimp out.
-const INTO_WIND: &str = "attitude_euler_deg = [0.0, 0.0, 270.0]";
-
 /// Station keeping in a 3 m/s wind from the west with Dryden turbulence of
-/// W20 = 2 m/s (σ_u ≈ 0.4 m/s at 20 m), over ten seeds, from a start nose
-/// into the wind. MIL-F-8785C gives that intensity for a 2 m/s wind at
-/// 20 ft. Harder cases, measured with this test's flight and not asserted:
-/// - across the wind at the start, the takeoff is blown 13 to 35 m
-///   downwind (the estimator cannot know the wind across the hull before
-///   the ship turns: its one pitot looks along the hull); one seed in ten
-///   then strays to 18 m;
-/// - at W20 = 3 m/s, four seeds in ten stray beyond 15 m (to 17.7–222 m),
-///   nose into the wind or not: the cloudship's tail and differential
-///   thrust cannot hold the nose in those gusts.
+/// W20 = 2 m/s (σ_u ≈ 0.4 m/s at 20 m), over ten seeds. MIL-F-8785C gives
+/// that intensity for a 2 m/s wind at 20 ft. At W20 = 3 m/s the cloudship
+/// does not always hold: see `keeps_station_in_stronger_turbulence`.
 #[test]
 fn keeps_station_in_a_turbulent_wind() {
     let lost: Vec<u64> = SEEDS
         .into_iter()
-        .filter(|&seed| !keep_station(seed).held)
+        .filter(|&seed| !keep_station(seed, 2.0).held)
+        .collect();
+    assert!(lost.is_empty(), "seeds {lost:?} lost the station");
+}
+
+/// The same at W20 = 3 m/s, the turbulence MIL-F-8785C gives for a 3 m/s
+/// wind at 20 ft. Known to fail in some seeds: the cloudship's tail and
+/// differential thrust cannot always hold the nose in those gusts. Run with
+/// `cargo test --release -- --ignored`.
+#[test]
+#[ignore = "known limit: some seeds lose the station at W20 = 3 m/s"]
+fn keeps_station_in_stronger_turbulence() {
+    let lost: Vec<u64> = SEEDS
+        .into_iter()
+        .filter(|&seed| !keep_station(seed, 3.0).held)
         .collect();
     assert!(lost.is_empty(), "seeds {lost:?} lost the station");
 }
