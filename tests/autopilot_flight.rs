@@ -612,10 +612,7 @@ fn keep_station(seed: u64, w20: f64) -> Station {
 /// does not always hold: see `keeps_station_in_stronger_turbulence`.
 #[test]
 fn keeps_station_in_a_turbulent_wind() {
-    let lost: Vec<u64> = SEEDS
-        .into_iter()
-        .filter(|&seed| !keep_station(seed, 2.0).held)
-        .collect();
+    let lost = seeds_losing_the_station(2.0);
     assert!(lost.is_empty(), "seeds {lost:?} lost the station");
 }
 
@@ -626,11 +623,16 @@ fn keeps_station_in_a_turbulent_wind() {
 #[test]
 #[ignore = "known limit: some seeds lose the station at W20 = 3 m/s"]
 fn keeps_station_in_stronger_turbulence() {
-    let lost: Vec<u64> = SEEDS
-        .into_iter()
-        .filter(|&seed| !keep_station(seed, 3.0).held)
-        .collect();
+    let lost = seeds_losing_the_station(3.0);
     assert!(lost.is_empty(), "seeds {lost:?} lost the station");
+}
+
+/// The seeds in which the station-keeping flight at `w20` strays.
+fn seeds_losing_the_station(w20: f64) -> Vec<u64> {
+    SEEDS
+        .into_iter()
+        .filter(|&seed| !keep_station(seed, w20).held)
+        .collect()
 }
 
 /// The hull's yaw moment in a wind, from the simulator at small sideslip,
