@@ -78,23 +78,16 @@ struct Flight {
 
 impl Flight {
     fn new(model: &str, scenario_env: &str, params: &[(&str, Value)]) -> Self {
-        Self::seeded(model, "", scenario_env, params, 7)
+        Self::seeded(model, scenario_env, params, 7)
     }
 
-    /// A flight whose sensor noise and turbulence are drawn from `seed`;
-    /// `initial` adds to the scenario's `[initial]` table.
-    fn seeded(
-        model: &str,
-        initial: &str,
-        scenario_env: &str,
-        params: &[(&str, Value)],
-        seed: u64,
-    ) -> Self {
+    /// A flight whose sensor noise and turbulence are drawn from `seed`.
+    fn seeded(model: &str, scenario_env: &str, params: &[(&str, Value)], seed: u64) -> Self {
         let loaded = config::load_model(model).expect("shipped model");
         let (reduced, _) = cache::load_or_build(&loaded, &CachePolicy::user_default(), &|_| {})
             .expect("model builds");
         let text = format!(
-            "model = \"{model}\"\nduration_s = 1.0\nseed = {seed}\n[initial]\non_ground = true\n{initial}\n\
+            "model = \"{model}\"\nduration_s = 1.0\nseed = {seed}\n[initial]\non_ground = true\n\
              [environment]\nground = true\n{scenario_env}\n"
         );
         let scenario = Scenario::parse(Source::new("test.toml", &text)).expect("scenario");
@@ -330,7 +323,7 @@ const SEEDS: [u64; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
 fn takes_off_holds_and_lands() {
     let mut failures = Vec::new();
     for seed in SEEDS {
-        let mut f = Flight::seeded("cloudship", "", "", &[], seed);
+        let mut f = Flight::seeded("cloudship", "", &[], seed);
         f.arm();
         let climb_s = f.takeoff(20.0);
         let mut heights = Vec::new();
@@ -558,7 +551,7 @@ fn keep_station(seed: u64, w20: f64) -> Station {
     let wind = format!(
         "wind = {{ speed_mps = 3.0, from_deg = 270.0, w20_mps = {w20}, exceedance_probability = 0.01 }}"
     );
-    let mut f = Flight::seeded("cloudship", "", &wind, &[], seed);
+    let mut f = Flight::seeded("cloudship", &wind, &[], seed);
     f.arm();
     let blown_on_ground = f.truth_position().xy().norm();
     f.takeoff(20.0);

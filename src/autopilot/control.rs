@@ -332,11 +332,6 @@ impl Controller {
         }
     }
 
-    /// The largest air speed the speed loop asks for, m/s.
-    pub fn airspeed_max(&self) -> f64 {
-        self.airspeed_max
-    }
-
     pub fn plant(&self) -> &Plant {
         &self.plant
     }
@@ -672,7 +667,7 @@ mod tests {
     fn the_speed_asked_for_stays_where_the_tail_can_steer() {
         let airframe = super::super::allocation::testing::cloudship();
         let mut c = Controller::new(&airframe, 500.0, 250.0, 2.0);
-        let v_max = c.airspeed_max();
+        let v_max = c.airspeed_max;
         println!("cloudship: largest steerable air speed {v_max:.2} m/s");
         assert!(v_max > 1.0 && v_max < 10.0);
         let gains = Gains::from_params(&Params::default());

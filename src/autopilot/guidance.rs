@@ -415,17 +415,7 @@ impl Guidance {
 
     /// Hold at `target`, or where the ship can stop from its present speed.
     pub fn hold(&mut self, ctx: &Context, target: Option<Hold>) {
-        let hold = target.unwrap_or_else(|| {
-            let v = ctx.nav.velocity.xy();
-            let stop = v * v.norm() / (2.0 * ctx.brake_accel.max(1e-3));
-            let p = ctx.nav.position;
-            Hold {
-                from: ctx.xy(),
-                target: Vector3::new(p.x + stop.x, p.y + stop.y, p.z),
-                yaw: None,
-                speed: None,
-            }
-        });
+        let hold = target.unwrap_or_else(|| stopping_hold(ctx, ctx.nav.position.z));
         self.task = Task::Hold(hold);
     }
 
@@ -434,14 +424,11 @@ impl Guidance {
     /// it), as PX4's navigator turns the takeoff item into a loiter at the
     /// item's own altitude (`Takeoff::on_active`).
     pub fn hold_after_takeoff(&mut self, ctx: &Context) {
-        let takeoff_down = match self.task {
-            Task::Takeoff { down, .. } => Some(down),
-            _ => None,
+        let down = match self.task {
+            Task::Takeoff { down, .. } => down,
+            _ => ctx.nav.position.z,
         };
-        self.hold(ctx, None);
-        if let (Task::Hold(h), Some(down)) = (&mut self.task, takeoff_down) {
-            h.target.z = down;
-        }
+        self.task = Task::Hold(stopping_hold(ctx, down));
     }
 
     pub fn takeoff(&mut self, ctx: &Context, alt_msl: f64) {
@@ -867,6 +854,19 @@ fn yaw_of(item: &MissionItem) -> Option<f64> {
     y.is_finite().then(|| y.to_radians())
 }
 
+/// A hold at height `down` where the ship can stop from its present speed.
+fn stopping_hold(ctx: &Context, down: f64) -> Hold {
+    let v = ctx.nav.velocity.xy();
+    let stop = v * v.norm() / (2.0 * ctx.brake_accel.max(1e-3));
+    let p = ctx.nav.position;
+    Hold {
+        from: ctx.xy(),
+        target: Vector3::new(p.x + stop.x, p.y + stop.y, down),
+        yaw: None,
+        speed: None,
+    }
+}
+
 /// Hold a point: a ground velocity towards it from which the ship can
 /// still stop there (AS_XY_P near it), no faster than the cruise speed.
 pub fn hold_at(ctx: &Context, target: &Vector3<f64>, yaw: Option<f64>) -> Setpoint {
@@ -1102,31 +1102,21 @@ mod tests {
     #[test]
     fn a_leg_is_followed_back_onto_its_line() {
         let (f, p, plan) = (frame(), Params::default(), Plan::default());
-        // 10 m east of a northbound leg: the velocity turns back west.
-        let nav = nav_at(50.0, 10.0, -20.0);
-        let c = ctx(0.0, &nav, &f, &p, &plan);
-        let sp = fly_to(
-            &c,
-            Vector2::zeros(),
-            &Vector3::new(100.0, 0.0, -20.0),
-            4.0,
-            false,
-            None,
-        );
-        assert!(sp.velocity_ne.x > 0.0 && sp.velocity_ne.y < 0.0);
-        assert!((sp.velocity_ne.norm() - 4.0).abs() < 1e-9);
+        // The northbound leg from home to 100 m north, at 4 m/s, from a
+        // position north and east of home.
+        let follow = |n: f64, e: f64, stop: bool| {
+            let nav = nav_at(n, e, -20.0);
+            let c = ctx(0.0, &nav, &f, &p, &plan);
+            let end = Vector3::new(100.0, 0.0, -20.0);
+            fly_to(&c, Vector2::zeros(), &end, 4.0, stop, None).velocity_ne
+        };
+        // 10 m east of the leg: the velocity turns back west.
+        let v = follow(50.0, 10.0, false);
+        assert!(v.x > 0.0 && v.y < 0.0);
+        assert!((v.norm() - 4.0).abs() < 1e-9);
         // On the line, straight along it; and slowing to stop at its end.
-        let nav = nav_at(98.0, 0.0, -20.0);
-        let c = ctx(0.0, &nav, &f, &p, &plan);
-        let sp = fly_to(
-            &c,
-            Vector2::zeros(),
-            &Vector3::new(100.0, 0.0, -20.0),
-            4.0,
-            true,
-            None,
-        );
-        assert!(sp.velocity_ne.y.abs() < 1e-9 && sp.velocity_ne.x < 1.0);
+        let v = follow(98.0, 0.0, true);
+        assert!(v.y.abs() < 1e-9 && v.x < 1.0);
     }
 
     /// Runs a mission with the ship sitting at `nav` for `steps` seconds.

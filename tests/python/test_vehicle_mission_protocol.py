@@ -25,6 +25,18 @@ def with_baseline(daemons, dirigible, tmp_path, instance):
     return v, link, baseline
 
 
+def upload_three_of(link, v, count):
+    """Starts uploading `count` waypoints and sends the first three, up to
+    the request for item 3; returns the items."""
+    items = waypoints(v, count)
+    link.send(mavlink.MAVLink_mission_count_message(v.system_id, 1, count, MISSION))
+    for seq in range(3):
+        assert link.wait("MISSION_REQUEST_INT", link.for_me).seq == seq
+        link.send(items[seq])
+    assert link.wait("MISSION_REQUEST_INT", link.for_me).seq == 3
+    return items
+
+
 def assert_intact(link, v, baseline):
     assert_same_items(download(link, v, MISSION), baseline)
 
@@ -188,12 +200,7 @@ def test_download_beyond_the_count_is_invalid_sequence(daemons, dirigible, tmp_p
 def test_out_of_sequence_item_is_requested_again(daemons, dirigible, tmp_path):
     v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 35)
     with link:
-        items = waypoints(v, 6)
-        link.send(mavlink.MAVLink_mission_count_message(v.system_id, 1, 6, MISSION))
-        for seq in range(3):
-            assert link.wait("MISSION_REQUEST_INT", link.for_me).seq == seq
-            link.send(items[seq])
-        assert link.wait("MISSION_REQUEST_INT", link.for_me).seq == 3
+        items = upload_three_of(link, v, 6)
         # Item 5 instead of 3: dropped, 3 asked for at once.
         link.send(items[5])
         again = link.wait("MISSION_REQUEST_INT", link.for_me, timeout=1.0)
@@ -273,12 +280,7 @@ def test_silent_partner_is_asked_again_then_given_up(daemons, dirigible, tmp_pat
 def test_cancelled_upload_keeps_the_old_mission(daemons, dirigible, tmp_path):
     v, link, baseline = with_baseline(daemons, dirigible, tmp_path, 38)
     with link:
-        items = waypoints(v, 5)
-        link.send(mavlink.MAVLink_mission_count_message(v.system_id, 1, 5, MISSION))
-        for seq in range(3):
-            assert link.wait("MISSION_REQUEST_INT", link.for_me).seq == seq
-            link.send(items[seq])
-        assert link.wait("MISSION_REQUEST_INT", link.for_me).seq == 3
+        items = upload_three_of(link, v, 5)
         link.send(mavlink.MAVLink_mission_ack_message(v.system_id, 1, mavlink.MAV_MISSION_OPERATION_CANCELLED, MISSION))
         # No more requests once cancelled (a retry would come after 250 ms of sim time).
         later = [m for m in link.recv(1.0) if m.get_type() == "MISSION_REQUEST_INT" and link.for_me(m)]
