@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dirigible::config::{self, Scenario, Source};
-use dirigible::daemon::sim::{Px4Endpoint, SimOptions};
+use dirigible::daemon::sim::{Airship, Px4Endpoint, SimOptions};
 use dirigible::daemon::{Recorder, Speed};
 use dirigible::failures::Failures;
 use dirigible::link::frame::Encoder;
@@ -41,7 +41,7 @@ fn start_simulator(stop: Arc<AtomicBool>) -> SocketAddr {
         "model = \"cloudship\"\nduration_s = 1.0\n[initial]\non_ground = true\n",
     ))
     .unwrap();
-    let mut sim = Simulator::new(
+    let sim = Simulator::new(
         reduced,
         scenario,
         dirigible::model::DEFAULT_HOME,
@@ -52,13 +52,18 @@ fn start_simulator(stop: Arc<AtomicBool>) -> SocketAddr {
     let addr = SocketAddr::from(([127, 0, 0, 1], free_port()));
     std::thread::spawn(move || {
         let options = SimOptions {
-            endpoint: Px4Endpoint::Tcp(addr),
             speed: Speed::Max,
             duration_s: None,
             udp_peer_timeout: Duration::from_secs(5),
         };
-        let mut recorder = Recorder::new(None, None, &sim.flight.model).unwrap();
-        dirigible::daemon::sim::run(&mut sim, &options, &mut recorder, &stop).unwrap();
+        let recorder = Recorder::new(None, None, &sim.flight.model).unwrap();
+        let mut airship = [Airship {
+            sim,
+            recorder,
+            endpoint: Px4Endpoint::Tcp(addr),
+            instance: 0,
+        }];
+        dirigible::daemon::sim::run(&mut airship, &options, &stop).unwrap();
     });
     addr
 }

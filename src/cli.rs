@@ -18,6 +18,7 @@ mod run;
 mod sim;
 mod stability;
 mod vtk;
+mod world;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -35,6 +35,8 @@ pub struct Simulator {
     /// Accelerations at the last sample (the state has not moved since
     /// until the next `advance`).
     accelerations: Option<kinematics::Accelerations>,
+    /// The Earth's field at home (NED, gauss), for sensors drawn afresh.
+    earth_field_ned_gauss: Vector3<f64>,
 }
 
 impl Simulator {
@@ -57,7 +59,8 @@ impl Simulator {
             .ok_or(format!("no date for year {decimal_year}"))?;
         let field =
             magnetic::earth_field(&home, date).map_err(|e| format!("magnetic model: {e:?}"))?;
-        let sensors = Sensors::new(&flight.model, home, field.ned_gauss(), seed)
+        let earth_field_ned_gauss = field.ned_gauss();
+        let sensors = Sensors::new(&flight.model, home, earth_field_ned_gauss, seed)
             .ok_or("the model has no [sensors]: a simulator needs them")?;
         let period_us = sensors.imu_period_us();
         Ok(Self {
@@ -69,7 +72,23 @@ impl Simulator {
             period_us,
             battery: None,
             accelerations: None,
+            earth_field_ned_gauss,
         })
+    }
+
+    /// Draws the sensors' noise and biases from `seed` instead of the
+    /// scenario's seed, which still drives the wind: several airships in one
+    /// world fly the same air with sensors of their own.
+    pub fn with_sensor_seed(mut self, seed: u64) -> Self {
+        if let Some(sensors) = Sensors::new(
+            &self.flight.model,
+            self.local.home(),
+            self.earth_field_ned_gauss,
+            seed,
+        ) {
+            self.sensors = sensors;
+        }
+        self
     }
 
     /// Powers the thrusters from `battery`: it drains with the thrust, and

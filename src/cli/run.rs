@@ -1,17 +1,20 @@
 //! `dirigible run`: the simulated airship with its embedded autopilot, as a
-//! PX4 SITL vehicle that ground stations and MAVSDK scripts connect to.
+//! PX4 SITL vehicle that ground stations and MAVSDK scripts connect to;
+//! with `--count K`, K of them in one world, as PX4's multi-vehicle SITL.
 
 use std::path::{Path, PathBuf};
 
 use super::Failure;
-use super::sim::{RunArgs, simulator};
+use super::sim::RunArgs;
+use super::world::{fleet, per_instance};
 use crate::autopilot::GeoPoint;
 use crate::autopilot::pilot::Pilot;
 use crate::config::LoadedModel;
-use crate::daemon::run::{self, HilTransport, RunOptions};
+use crate::daemon::run::{self, HilTransport, RunOptions, Vehicle};
 use crate::daemon::{self, Recorder};
 use crate::link::Loss;
 use crate::link::udp::{API_LOCAL_PORT, API_REMOTE_PORT, GCS_LOCAL_PORT, GCS_REMOTE_PORT};
+use crate::simulator::Simulator;
 use crate::vehicle::telemetry::StreamProfile;
 use crate::vehicle::{Identity, Services, param_file};
 
@@ -24,7 +27,8 @@ pub struct RunCmdArgs {
     #[arg(long)]
     pub hil_over_udp: bool,
     /// Parameter file (default: next to the model file, NAME.params.toml;
-    /// NAME.params.N.toml for instance N).
+    /// NAME.params.N.toml for instance N). With --count, instance N's is
+    /// this file's name with .N before its extension.
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Drop this fraction of the datagrams on the GCS and API links, each
@@ -65,14 +69,102 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
             )));
         }
     };
-    let (mut sim, loaded) = simulator(&args.run)?;
-    let instance = args.run.instance;
+    let base = args.run.instance;
+    // PX4 SITL instance N is MAVLink system N + 1, at most 255.
+    if u16::from(base) + u16::from(args.run.count) > 255 {
+        return Err(Failure::Input(format!(
+            "--instance {base} --count {}: instances above 254 have no MAVLink system id",
+            args.run.count
+        )));
+    }
+    let (sims, loaded) = fleet(&args.run)?;
+    let mut vehicles = sims
+        .into_iter()
+        .zip(base..)
+        .map(|(sim, instance)| vehicle(&args, &loaded, sim, instance, loss))
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let options = RunOptions {
+        speed: args.run.speed_factor,
+        duration_s: args.run.duration,
+    };
+    let home = vehicles[0].sim.local.home();
+    eprintln!(
+        "dirigible run: {}{} at {:.6}, {:.6}, {:.1} m AMSL, speed {}",
+        match vehicles.len() {
+            1 => String::new(),
+            n => format!("{n} × "),
+        },
+        loaded.name(),
+        home.lat_deg(),
+        home.lon_deg(),
+        home.alt_m,
+        match options.speed {
+            daemon::Speed::Max => "max".to_string(),
+            daemon::Speed::Factor(x) => format!("{x}x"),
+        }
+    );
+    for v in &vehicles {
+        let n = u16::from(v.instance);
+        // (+ 0.0 prints a resting −0.0 as 0.0.)
+        let start = v.sim.flight.state.position;
+        eprintln!(
+            "instance {}: system id {}, starting {:.1} m north, {:.1} m east of home",
+            v.instance,
+            v.system_id,
+            start.x + 0.0,
+            start.y + 0.0
+        );
+        eprintln!(
+            "  ground station (QGroundControl, MAVProxy): udp 127.0.0.1:{} -> 127.0.0.1:{GCS_REMOTE_PORT}",
+            GCS_LOCAL_PORT + n
+        );
+        eprintln!(
+            "  API (MAVSDK): udp 127.0.0.1:{} -> 127.0.0.1:{}; connect with udpin://0.0.0.0:{}",
+            API_LOCAL_PORT + n,
+            API_REMOTE_PORT + n,
+            API_REMOTE_PORT + n
+        );
+        eprintln!("  parameters: {}", v.params_path.display());
+    }
+    eprintln!("  Ctrl-C stops");
+
+    let stop = daemon::shutdown_flag();
+    let reports = run::run(&mut vehicles, &options, &stop).map_err(Failure::Runtime)?;
+    for (v, report) in vehicles.iter().zip(reports) {
+        // A single airship's line reads as it always has (scripts parse it).
+        let who = if args.run.count > 1 {
+            format!("instance {} ", v.instance)
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "dirigible run: {who}stopped at {:.3} s; GCS link: {}; API link: {}; actuator controls refused {}",
+            v.sim.time_us as f64 * 1e-6,
+            report.links[run::GCS_LINK],
+            report.links[run::API_LINK],
+            report.controls_refused
+        );
+    }
+    Ok(())
+}
+
+/// Instance `instance` of the run: its parameters, identity, links,
+/// autopilot and logs around `sim`.
+fn vehicle(
+    args: &RunCmdArgs,
+    loaded: &LoadedModel,
+    sim: Simulator,
+    instance: u8,
+    loss: Option<Loss>,
+) -> Result<Vehicle, Failure> {
+    let count = args.run.count;
     let params_path = match &args.params {
-        Some(p) => p.clone(),
+        Some(p) => per_instance(p, instance, count),
         None => {
             // The default folder (the user's data folder for a shipped
             // model) may not exist yet; a folder the user named must.
-            let p = params_path(&loaded, instance);
+            let p = params_path(loaded, instance);
             if let Some(folder) = p.parent()
                 && let Err(e) = std::fs::create_dir_all(folder)
             {
@@ -88,15 +180,25 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
         system_id: instance.saturating_add(1),
         ..Identity::default()
     };
-    let mut links = run::vehicle_links(instance, loss, identity.system_id)
-        .map_err(|e| Failure::Runtime(format!("cannot open the MAVLink links: {e}")))?;
-    let mut services = Services::new(
+    // Each vehicle's loss pattern is its own.
+    let loss = loss.map(|l| Loss {
+        seed: l
+            .seed
+            .wrapping_add(u64::from(instance - args.run.instance) << 8),
+        ..l
+    });
+    let links = run::vehicle_links(instance, loss, identity.system_id).map_err(|e| {
+        Failure::Runtime(format!(
+            "instance {instance}: cannot open the MAVLink links: {e}"
+        ))
+    })?;
+    let services = Services::new(
         identity,
         &[StreamProfile::Normal, StreamProfile::Onboard],
         params,
     );
     let home = sim.local.home();
-    let mut pilot = Pilot::new(
+    let pilot = Pilot::new(
         &sim.flight.model.reduced.airframe,
         services.params(),
         GeoPoint {
@@ -105,68 +207,26 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
             alt_msl_m: home.alt_m,
         },
     );
-    let options = RunOptions {
+    let log = |p: &Option<PathBuf>| p.as_deref().map(|p| per_instance(p, instance, count));
+    let recorder = Recorder::new(
+        log(&args.run.tlog).as_deref(),
+        log(&args.run.truth).as_deref(),
+        &sim.flight.model,
+    )
+    .map_err(|e| Failure::Runtime(format!("instance {instance}: cannot create a log: {e}")))?;
+    Ok(Vehicle {
+        sim,
+        pilot,
+        services,
+        links,
+        recorder,
         instance,
         system_id: identity.system_id,
-        speed: args.run.speed_factor,
-        duration_s: args.run.duration,
         hil: if args.hil_over_udp {
             HilTransport::Udp
         } else {
             HilTransport::InProcess
         },
         params_path,
-    };
-    let mut recorder = Recorder::new(
-        args.run.tlog.as_deref(),
-        args.run.truth.as_deref(),
-        &sim.flight.model,
-    )
-    .map_err(|e| Failure::Runtime(format!("cannot create a log: {e}")))?;
-
-    let n = u16::from(instance);
-    eprintln!(
-        "dirigible run: {} at {:.6}, {:.6}, {:.1} m AMSL, system id {}, speed {}",
-        loaded.name(),
-        home.lat_deg(),
-        home.lon_deg(),
-        home.alt_m,
-        identity.system_id,
-        match options.speed {
-            daemon::Speed::Max => "max".to_string(),
-            daemon::Speed::Factor(x) => format!("{x}x"),
-        }
-    );
-    eprintln!(
-        "  ground station (QGroundControl, MAVProxy): udp 127.0.0.1:{} -> 127.0.0.1:{GCS_REMOTE_PORT}",
-        GCS_LOCAL_PORT + n
-    );
-    eprintln!(
-        "  API (MAVSDK): udp 127.0.0.1:{} -> 127.0.0.1:{}; connect with udpin://0.0.0.0:{}",
-        API_LOCAL_PORT + n,
-        API_REMOTE_PORT + n,
-        API_REMOTE_PORT + n
-    );
-    eprintln!("  parameters: {}", options.params_path.display());
-    eprintln!("  Ctrl-C stops");
-
-    let stop = daemon::shutdown_flag();
-    let report = run::run(
-        &mut sim,
-        &mut pilot,
-        &mut services,
-        &mut links,
-        &options,
-        &mut recorder,
-        &stop,
-    )
-    .map_err(Failure::Runtime)?;
-    eprintln!(
-        "dirigible run: stopped at {:.3} s; GCS link: {}; API link: {}; actuator controls refused {}",
-        sim.time_us as f64 * 1e-6,
-        report.links[run::GCS_LINK],
-        report.links[run::API_LINK],
-        report.controls_refused
-    );
-    Ok(())
+    })
 }

@@ -2,17 +2,14 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
-use super::{Failure as CliFailure, with_progress};
-use crate::battery::Battery;
-use crate::config::{self, LoadedModel, Scenario, Source};
-use crate::daemon::sim::{Px4Endpoint, SimOptions};
+use super::Failure as CliFailure;
+use super::world::{fleet, per_instance};
+use crate::daemon::sim::{Airship, Px4Endpoint, SimOptions};
 use crate::daemon::{self, Recorder, Speed};
-use crate::failures::{Failure, Failures};
+use crate::failures::Failure;
 use crate::link::tcp::px4_sim_addr;
-use crate::model::cache::{self, CachePolicy};
-use crate::simulator::Simulator;
 
 /// Options shared by the commands that run the simulator in real time.
 #[derive(clap::Args, Debug)]
@@ -23,6 +20,16 @@ pub struct RunArgs {
     /// Instance number N: ports shift by N, as PX4's instances do.
     #[arg(long, default_value_t = 0)]
     pub instance: u8,
+    /// Fly this many airships in one world and on one clock, as PX4's
+    /// multi-vehicle SITL: instances N, N+1, … with ports, parameters and
+    /// logs of their own (a log named by --tlog or --truth gets .N before
+    /// its extension).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    pub count: u8,
+    /// Metres between neighbours of a --count formation, in a line north
+    /// of the start (default: three hull lengths).
+    #[arg(long)]
+    pub spacing: Option<f64>,
     /// Simulated seconds per wall-clock second, or `max`.
     #[arg(long, default_value = "1")]
     pub speed_factor: Speed,
@@ -70,93 +77,62 @@ pub struct SimArgs {
     pub peer_timeout: f64,
 }
 
-/// The default start: resting on the ground at home, calm air.
-const DEFAULT_SCENARIO: &str =
-    "model = \"cloudship\"\nduration_s = 1.0\n[initial]\non_ground = true\n";
-
-/// Decimal year now, for the magnetic model (the one read of the calendar).
-fn decimal_year_now() -> f64 {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64());
-    1970.0 + secs / (365.2425 * 86_400.0)
-}
-
-/// The simulator of `args` (model, scenario, home, failures, battery) and
-/// the model file it flies.
-pub(crate) fn simulator(args: &RunArgs) -> Result<(Simulator, LoadedModel), CliFailure> {
-    if let Some(d) = args.duration
-        && !(d > 0.0 && d <= config::MAX_DURATION_S)
-    {
-        return Err(CliFailure::Input(format!(
-            "--duration {d}: a number of seconds in (0, {:e}]",
-            config::MAX_DURATION_S
-        )));
-    }
-    let mut scenario = match &args.scenario {
-        Some(p) => Scenario::load(p)?,
-        None => Scenario::parse(Source::new("(default scenario)", DEFAULT_SCENARIO))?,
-    };
-    if let Some(seed) = args.seed {
-        scenario.file.seed = seed;
-    }
-    let model_name = args.model.clone().unwrap_or_else(|| match &args.scenario {
-        Some(_) => scenario.model_reference(),
-        None => config::DEFAULT_MODEL.to_string(),
-    });
-    let loaded = config::load_model(&model_name)?;
-    let policy = if args.no_cache {
-        CachePolicy::Off
-    } else {
-        CachePolicy::user_default()
-    };
-    let (reduced, _) = with_progress(&loaded, true, |report| {
-        cache::load_or_build(&loaded, &policy, report)
-    })?;
-    let home = args
-        .home
-        .or(scenario.file.home.map(|[a, b, c]| (a, b, c)))
-        .unwrap_or(crate::model::DEFAULT_HOME);
-    let mut failures = scenario.file.failures.clone();
-    failures.extend(args.failures.iter().cloned());
-    let mut sim = Simulator::new(
-        reduced,
-        scenario,
-        home,
-        decimal_year_now(),
-        Failures(failures),
-    )
-    .map_err(CliFailure::Input)?;
-    if let Some(spec) = &loaded.file.battery {
-        sim = sim.with_battery(Battery::new(spec, &loaded.file.thrusters));
-    }
-    Ok((sim, loaded))
-}
-
 pub(crate) fn run(args: SimArgs) -> Result<(), CliFailure> {
-    let (mut sim, _) = simulator(&args.run)?;
     if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
         return Err(CliFailure::Input(
             "--peer-timeout must be a positive number of seconds".into(),
         ));
     }
-    let endpoint = match (args.tcp, args.udp) {
-        (_, Some(px4)) => Px4Endpoint::Udp(px4),
-        (Some(addr), None) => Px4Endpoint::Tcp(addr),
-        (None, None) => Px4Endpoint::Tcp(px4_sim_addr(args.run.instance)),
+    let count = args.run.count;
+    let base = args.run.instance;
+    // Instance i of a formation: its PX4 on the port after instance i − 1's,
+    // as PX4 instance N connects to 4560 + N.
+    let nth = |addr: SocketAddr, i: u8| -> Result<SocketAddr, CliFailure> {
+        let port = addr.port().checked_add(u16::from(i)).ok_or_else(|| {
+            CliFailure::Input(format!(
+                "{addr} with --count {count}: the ports run past 65535"
+            ))
+        })?;
+        Ok(SocketAddr::new(addr.ip(), port))
     };
+    if u16::from(base) + u16::from(count) > 256 {
+        return Err(CliFailure::Input(format!(
+            "--instance {base} --count {count}: instances run past 255"
+        )));
+    }
+    let (sims, _) = fleet(&args.run)?;
+    let mut airships = sims
+        .into_iter()
+        .zip(0u8..)
+        .map(|(sim, i)| {
+            let instance = base + i;
+            let endpoint = match (args.tcp, args.udp) {
+                (_, Some(px4)) => Px4Endpoint::Udp(nth(px4, i)?),
+                (Some(addr), None) => Px4Endpoint::Tcp(nth(addr, i)?),
+                (None, None) => Px4Endpoint::Tcp(px4_sim_addr(instance)),
+            };
+            let log = |p: &Option<PathBuf>| p.as_deref().map(|p| per_instance(p, instance, count));
+            let recorder = Recorder::new(
+                log(&args.run.tlog).as_deref(),
+                log(&args.run.truth).as_deref(),
+                &sim.flight.model,
+            )
+            .map_err(|e| {
+                CliFailure::Runtime(format!("instance {instance}: cannot create a log: {e}"))
+            })?;
+            Ok(Airship {
+                sim,
+                recorder,
+                endpoint,
+                instance,
+            })
+        })
+        .collect::<Result<Vec<_>, CliFailure>>()?;
     let options = SimOptions {
-        endpoint,
         speed: args.run.speed_factor,
         duration_s: args.run.duration,
         udp_peer_timeout: Duration::from_secs_f64(args.peer_timeout),
     };
-    let mut recorder = Recorder::new(
-        args.run.tlog.as_deref(),
-        args.run.truth.as_deref(),
-        &sim.flight.model,
-    )
-    .map_err(|e| CliFailure::Runtime(format!("cannot create a log: {e}")))?;
     let stop = daemon::shutdown_flag();
-    daemon::sim::run(&mut sim, &options, &mut recorder, &stop).map_err(CliFailure::Runtime)
+    daemon::sim::run(&mut airships, &options, &stop).map_err(CliFailure::Runtime)
 }

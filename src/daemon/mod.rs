@@ -14,6 +14,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use crate::link::TlogWriter;
 use crate::physics::{Environment, FlightModel, State};
+use crate::simulator::Simulator;
 use crate::truth;
 
 /// How fast simulated time runs against the wall clock.
@@ -74,6 +75,29 @@ impl Pacer {
             *self = Pacer::new(self.speed, sim_us);
         }
     }
+}
+
+/// The one clock of a world's simulators, given as (instance, simulator):
+/// their time and sensor period, µs (None for no simulator). The world
+/// steps them together, so one out of step with the first is an error.
+pub fn world_clock<'a>(
+    sims: impl IntoIterator<Item = (u8, &'a Simulator)>,
+) -> Result<Option<(u64, u64)>, String> {
+    let mut clock = None;
+    for (instance, sim) in sims {
+        let own = (sim.time_us, sim.period_us);
+        match clock {
+            None => clock = Some(own),
+            Some((t, p)) if own != (t, p) => {
+                return Err(format!(
+                    "instance {instance}: its clock ({} µs, every {} µs) is not the world's ({t} µs, every {p} µs)",
+                    own.0, own.1
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(clock)
 }
 
 /// Set by Ctrl-C (SIGINT) or SIGTERM: loops finish their period and stop.

@@ -1,7 +1,8 @@
 //! `dirigible run`: the simulator and the embedded autopilot in one process,
-//! with the vehicle's MAVLink links of PX4 SITL instance N (DESIGN §7).
+//! with the vehicle's MAVLink links of PX4 SITL instance N (DESIGN §7); with
+//! `--count K`, K such [`Vehicle`]s on one clock.
 //!
-//! Every sensor period (4 ms):
+//! Every sensor period (4 ms), for each vehicle in turn:
 //! 1. the simulator samples its sensors into the messages of PX4's simulator
 //!    protocol (HIL_SENSOR, HIL_GPS at its rate) plus the power module's
 //!    BATTERY_STATUS;
@@ -11,8 +12,9 @@
 //!    refused, counted, held one period, then zero);
 //! 3. the ground-station and API links are polled; every message goes to the
 //!    vehicle services, whose replies and streams go out at once;
-//! 4. the physics steps one period under the controls, paced to the speed
-//!    factor.
+//! 4. the physics steps one period under the controls;
+//!
+//! then the world's clock is paced to the speed factor.
 //!
 //! The autopilot never sees the simulator's state: only those messages.
 
@@ -24,7 +26,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::{HIL_ACTUATOR_CONTROLS_DATA, MavMessage};
 
-use super::{Pacer, Recorder, Speed};
+use super::{Pacer, Recorder, Speed, world_clock};
 use crate::autopilot::params::Params;
 use crate::autopilot::pilot::{Pilot, Report};
 use crate::link::hil::{self, ControlsGuard, Latest};
@@ -44,13 +46,26 @@ pub enum HilTransport {
     Udp,
 }
 
+/// The world's clock: how fast and how long every vehicle flies.
 pub struct RunOptions {
-    pub instance: u8,
-    /// The autopilot's MAVLink system id (PX4 instance N: N + 1).
-    pub system_id: u8,
     pub speed: Speed,
     /// Stop after this much simulated time (None: until Ctrl-C).
     pub duration_s: Option<f64>,
+}
+
+/// One airship of the world, as PX4 SITL instance N: its simulator, its
+/// autopilot, its vehicle services, its links and its logs. `dirigible run
+/// --count K` flies K of them on one clock.
+pub struct Vehicle {
+    pub sim: Simulator,
+    pub pilot: Pilot,
+    pub services: Services,
+    /// The GCS and API links, in [`GCS_LINK`], [`API_LINK`] order.
+    pub links: Vec<UdpLink>,
+    pub recorder: Recorder,
+    pub instance: u8,
+    /// The autopilot's MAVLink system id (PX4 instance N: N + 1).
+    pub system_id: u8,
     pub hil: HilTransport,
     /// Where the parameters that differ from the defaults are kept.
     pub params_path: PathBuf,
@@ -222,97 +237,160 @@ pub fn vehicle_links(
         .collect()
 }
 
-/// Counters printed at exit.
+/// Counters printed at exit, per vehicle.
 pub struct RunReport {
     pub links: Vec<LinkStats>,
     pub controls_refused: u64,
 }
 
-/// Runs simulator and autopilot until `duration_s` or `stop`.
-#[allow(clippy::too_many_arguments)]
+/// Runs every vehicle until `duration_s` or `stop`: each sensor period
+/// every vehicle takes its turn (sensors, autopilot, links, one physics
+/// period), then the world's one clock is paced to the speed factor. The
+/// vehicles share nothing but that clock and the scenario's air: one
+/// vehicle's messages never reach another's autopilot. A vehicle's failure
+/// (its physics diverged, its HIL link broke) stops the world, naming the
+/// instance.
 pub fn run(
-    sim: &mut Simulator,
-    pilot: &mut Pilot,
-    services: &mut Services,
-    links: &mut [UdpLink],
+    vehicles: &mut [Vehicle],
     options: &RunOptions,
-    recorder: &mut Recorder,
     stop: &Arc<AtomicBool>,
-) -> Result<RunReport, String> {
-    let mut hil_sockets = match options.hil {
-        HilTransport::InProcess => None,
-        HilTransport::Udp => Some(
-            HilSockets::open(options.instance, options.system_id)
-                .map_err(|e| format!("cannot open the HIL link: {e}"))?,
-        ),
+) -> Result<Vec<RunReport>, String> {
+    let Some((start_us, period_us)) = world_clock(vehicles.iter().map(|v| (v.instance, &v.sim)))?
+    else {
+        return Ok(Vec::new());
     };
-    // In process the HIL messages are still logged as the link would carry
-    // them, so a tlog holds the sensor data the autopilot flew on.
-    let mut hil_log = (
-        Encoder::new(SIM_SYSTEM_ID, SIM_COMPONENT_ID),
-        Encoder::new(options.system_id, 1),
-    );
-    let mut latest = Latest::default();
-    let mut guard = ControlsGuard::default();
-    let mut to_pilot: Vec<MavMessage> = Vec::with_capacity(3);
-    let mut out: Vec<Outgoing> = Vec::with_capacity(64);
-    let mut reports: Vec<Report> = Vec::with_capacity(8);
-    let mut received: Vec<(SocketAddr, Frame)> = Vec::with_capacity(64);
-    let mut pacer = Pacer::new(options.speed, sim.time_us);
+    let mut turns = vehicles
+        .iter()
+        .map(Turn::new)
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut pacer = Pacer::new(options.speed, start_us);
     let end_us = options.duration_s.map(|d| (d * 1e6) as u64);
-    let mut saver = ParamSaver::new(&options.params_path, services.params().revision());
-    let mut held_acks: Vec<Outgoing> = Vec::new();
     // Ground stations keep the wall clock: their timeouts are measured on it.
     let started = Instant::now();
+    let mut time_us = start_us;
+    while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| time_us < e) {
+        for (v, turn) in vehicles.iter_mut().zip(&mut turns) {
+            turn.period(v, started)
+                .map_err(|e| format!("instance {}: {e}", v.instance))?;
+        }
+        time_us += period_us;
+        pacer.wait(time_us);
+    }
+    vehicles
+        .iter_mut()
+        .zip(turns)
+        .map(|(v, turn)| {
+            turn.finish(v)
+                .map_err(|e| format!("instance {}: {e}", v.instance))
+        })
+        .collect()
+}
 
-    while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| sim.time_us < e) {
+/// What one vehicle keeps between its periods: the HIL link's ends, the
+/// controls guard, the parameter writer and reused buffers.
+struct Turn {
+    hil_sockets: Option<HilSockets>,
+    /// In process the HIL messages are still logged as the link would carry
+    /// them, so a tlog holds the sensor data the autopilot flew on.
+    hil_log: (Encoder, Encoder),
+    latest: Latest,
+    guard: ControlsGuard,
+    to_pilot: Vec<MavMessage>,
+    out: Vec<Outgoing>,
+    reports: Vec<Report>,
+    received: Vec<(SocketAddr, Frame)>,
+    saver: ParamSaver,
+    held_acks: Vec<Outgoing>,
+}
+
+impl Turn {
+    fn new(v: &Vehicle) -> Result<Self, String> {
+        let hil_sockets = match v.hil {
+            HilTransport::InProcess => None,
+            HilTransport::Udp => Some(
+                HilSockets::open(v.instance, v.system_id)
+                    .map_err(|e| format!("cannot open the HIL link: {e}"))?,
+            ),
+        };
+        Ok(Turn {
+            hil_sockets,
+            hil_log: (
+                Encoder::new(SIM_SYSTEM_ID, SIM_COMPONENT_ID),
+                Encoder::new(v.system_id, 1),
+            ),
+            latest: Latest::default(),
+            guard: ControlsGuard::default(),
+            to_pilot: Vec::with_capacity(3),
+            out: Vec::with_capacity(64),
+            reports: Vec::with_capacity(8),
+            received: Vec::with_capacity(64),
+            saver: ParamSaver::new(v.params_path.clone(), v.services.params().revision()),
+            held_acks: Vec::new(),
+        })
+    }
+
+    /// One sensor period of `v` (the steps of the module's header).
+    fn period(&mut self, v: &mut Vehicle, started: Instant) -> Result<(), String> {
+        let Vehicle {
+            sim,
+            pilot,
+            services,
+            links,
+            recorder,
+            ..
+        } = v;
         let now = Duration::from_micros(sim.time_us);
         let frame = sim.sample();
-        latest.update(&frame);
-        to_pilot.clear();
-        to_pilot.push(MavMessage::HIL_SENSOR(hil::hil_sensor(
-            &frame, &latest, false,
+        self.latest.update(&frame);
+        self.to_pilot.clear();
+        self.to_pilot.push(MavMessage::HIL_SENSOR(hil::hil_sensor(
+            &frame,
+            &self.latest,
+            false,
         )));
         if let Some(fix) = &frame.gps {
-            to_pilot.push(MavMessage::HIL_GPS(hil::hil_gps(fix, frame.time_us)));
+            self.to_pilot
+                .push(MavMessage::HIL_GPS(hil::hil_gps(fix, frame.time_us)));
         }
         if let Some(power) = sim.power() {
-            to_pilot.push(MavMessage::BATTERY_STATUS(hil::power_module(&power)));
+            self.to_pilot
+                .push(MavMessage::BATTERY_STATUS(hil::power_module(&power)));
         }
-        match &mut hil_sockets {
+        match &mut self.hil_sockets {
             None => {
-                for m in &to_pilot {
+                for m in &self.to_pilot {
                     if recorder.logs_frames() {
-                        recorder.frame(&hil_log.0.encode(m));
+                        recorder.frame(&self.hil_log.0.encode(m));
                     }
                     deliver(m, pilot);
                 }
             }
-            Some(s) => s.carry_sensors(&to_pilot, pilot, recorder)?,
+            Some(s) => s.carry_sensors(&self.to_pilot, pilot, recorder)?,
         }
 
+        let out = &mut self.out;
         out.clear();
         services.set_link_clock(started.elapsed());
-        let commanded = pilot.update(now, &services.uplink(now), &mut reports);
-        services.report(&mut reports, &mut out);
-        let commanded = match &mut hil_sockets {
+        let commanded = pilot.update(now, &services.uplink(now), &mut self.reports);
+        services.report(&mut self.reports, out);
+        let commanded = match &mut self.hil_sockets {
             None => {
                 if recorder.logs_frames() {
                     let m = MavMessage::HIL_ACTUATOR_CONTROLS(commanded.clone());
-                    recorder.frame(&hil_log.1.encode(&m));
+                    recorder.frame(&self.hil_log.1.encode(&m));
                 }
                 commanded
             }
             Some(s) => s.carry_controls(commanded, recorder)?,
         };
-        let controls = guard.accept(hil::controls(&commanded));
+        let controls = self.guard.accept(hil::controls(&commanded));
 
         for (index, link) in links.iter_mut().enumerate() {
-            received.clear();
-            if let Err(e) = link.poll(Instant::now(), &mut received) {
+            self.received.clear();
+            if let Err(e) = link.poll(Instant::now(), &mut self.received) {
                 tracing::warn!("link {index}: {e}");
             }
-            for (_, f) in &received {
+            for (_, f) in &self.received {
                 recorder.frame(&f.raw);
                 let from = Sender::new(index, &f.header);
                 match &f.body {
@@ -321,7 +399,7 @@ pub fn run(
                         // before this message; the commander (the pilot)
                         // may change it.
                         let status = pilot.status().clone();
-                        services.handle(now, from, message, &status, pilot, &mut out);
+                        services.handle(now, from, message, &status, pilot, out);
                     }
                     Body::UnknownCommand(command) => {
                         if let Some(ack) = services.unknown_command(from, command) {
@@ -331,32 +409,38 @@ pub fn run(
                 }
             }
         }
-        services.tick(now, pilot.status(), &mut out);
+        services.tick(now, pilot.status(), out);
         // Before the replies go out: a PARAM_VALUE acknowledges a value on
         // disk. The echoes of sets that wait for the next write are held
         // back until it is done (or failed, which its STATUSTEXT reports).
-        saver.save_if_due(services.params(), Instant::now(), &mut out);
-        if saver.settled(services.params().revision()) {
-            held_acks.append(&mut out);
-            std::mem::swap(&mut out, &mut held_acks);
+        self.saver
+            .save_if_due(services.params(), Instant::now(), out);
+        if self.saver.settled(services.params().revision()) {
+            self.held_acks.append(out);
+            std::mem::swap(out, &mut self.held_acks);
         } else {
-            held_acks.extend(out.extract_if(.., |o| is_set_echo(o)));
+            self.held_acks
+                .extend(out.extract_if(.., |o| is_set_echo(o)));
         }
-        send(links, &out, recorder);
+        send(links, out, recorder);
 
         sim.advance(&controls).map_err(|e| e.to_string())?;
         recorder.truth(&sim.flight.model, &sim.flight.state, &sim.flight.env);
-        pacer.wait(sim.time_us);
+        Ok(())
     }
-    saver.save_at_exit(services.params())?;
-    send(links, &held_acks, recorder);
-    recorder
-        .finish()
-        .map_err(|e| format!("cannot finish a log: {e}"))?;
-    Ok(RunReport {
-        links: links.iter().map(|l| *l.stats()).collect(),
-        controls_refused: guard.refused,
-    })
+
+    /// The last parameter write, the held acknowledgements, the logs' end.
+    fn finish(mut self, v: &mut Vehicle) -> Result<RunReport, String> {
+        self.saver.save_at_exit(v.services.params())?;
+        send(&mut v.links, &self.held_acks, &mut v.recorder);
+        v.recorder
+            .finish()
+            .map_err(|e| format!("cannot finish a log: {e}"))?;
+        Ok(RunReport {
+            links: v.links.iter().map(|l| *l.stats()).collect(),
+            controls_refused: self.guard.refused,
+        })
+    }
 }
 
 fn send(links: &mut [UdpLink], out: &[Outgoing], recorder: &mut Recorder) {
@@ -385,16 +469,16 @@ fn is_set_echo(o: &Outgoing) -> bool {
 /// Keeps the parameter file in step with the parameters in memory. A write
 /// that fails is reported (STATUSTEXT to every link and a log line) and the
 /// values stay in memory: the flight goes on, the daemon does not stop.
-struct ParamSaver<'a> {
-    path: &'a std::path::Path,
+struct ParamSaver {
+    path: PathBuf,
     /// Revision of the values on disk.
     saved: u64,
     /// The last write tried: revision and when.
     tried: Option<(u64, Instant)>,
 }
 
-impl<'a> ParamSaver<'a> {
-    fn new(path: &'a std::path::Path, revision: u64) -> Self {
+impl ParamSaver {
+    fn new(path: PathBuf, revision: u64) -> Self {
         ParamSaver {
             path,
             saved: revision,
@@ -426,7 +510,7 @@ impl<'a> ParamSaver<'a> {
             return;
         }
         self.tried = Some((revision, now));
-        match param_file::save(params, self.path) {
+        match param_file::save(params, &self.path) {
             Ok(()) => self.saved = revision,
             Err(e) => {
                 tracing::warn!(
@@ -450,7 +534,7 @@ impl<'a> ParamSaver<'a> {
         if params.revision() == self.saved {
             return Ok(());
         }
-        param_file::save(params, self.path).map_err(|e| {
+        param_file::save(params, &self.path).map_err(|e| {
             format!(
                 "the parameters set during the run could not be saved to {}: {e}",
                 self.path.display()
@@ -471,7 +555,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.toml");
         let mut params = Params::default();
-        let mut saver = ParamSaver::new(&path, params.revision());
+        let mut saver = ParamSaver::new(path.clone(), params.revision());
         let t0 = Instant::now();
         let mut out = Vec::new();
         assert!(!saver.due(params.revision(), t0), "nothing changed");
@@ -491,7 +575,7 @@ mod tests {
 
         // An unwritable file: reported, kept in memory, retried later.
         let unwritable = dir.path().join("none/p.toml");
-        let mut bad = ParamSaver::new(&unwritable, 0);
+        let mut bad = ParamSaver::new(unwritable, 0);
         bad.save_if_due(&params, t0, &mut out);
         assert!(
             out.iter()

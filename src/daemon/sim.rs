@@ -39,7 +39,7 @@ use mavlink::dialects::common::{
     MavState, MavType,
 };
 
-use super::{Pacer, Recorder, Speed};
+use super::{Pacer, Recorder, Speed, world_clock};
 use crate::link::hil::{self, Controls, ControlsGuard, Latest};
 use crate::link::{Frame, RawFrame, TcpServer, UdpConfig, UdpLink};
 use crate::simulator::Simulator;
@@ -53,8 +53,18 @@ pub enum Px4Endpoint {
     Udp(SocketAddr),
 }
 
-pub struct SimOptions {
+/// One simulated airship and where its PX4 is; `dirigible sim --count K`
+/// serves K of them, each to its own PX4 instance, on one clock.
+pub struct Airship {
+    pub sim: Simulator,
+    pub recorder: Recorder,
     pub endpoint: Px4Endpoint,
+    /// The PX4 instance it serves (for the log).
+    pub instance: u8,
+}
+
+/// The world's clock and the links' patience, the same for every airship.
+pub struct SimOptions {
     pub speed: Speed,
     /// Stop after this much simulated time (None: until Ctrl-C).
     pub duration_s: Option<f64>,
@@ -199,88 +209,205 @@ struct Answer {
     started: bool,
 }
 
-/// Runs the simulator against PX4 until `duration_s` or `stop`.
+/// Runs the airships against their PX4s until `duration_s` or `stop`.
+/// Every sensor period each airship sends its sensors, then each waits for
+/// its PX4's answer as the module's header says (its PX4s compute in
+/// parallel meanwhile), then all step one period. While every PX4 is in
+/// lockstep the world runs at the speed factor; while any freewheels or
+/// runs without lockstep, at the wall clock's pace (a starting PX4 needs
+/// time to pass as on the wall). Gazebo's multi-vehicle worlds step the
+/// same way: the world waits for every vehicle's lockstep plugin.
 pub fn run(
-    sim: &mut Simulator,
+    airships: &mut [Airship],
     options: &SimOptions,
-    recorder: &mut Recorder,
     stop: &Arc<AtomicBool>,
 ) -> Result<(), String> {
-    let mut link = Link::open(options.endpoint, options.udp_peer_timeout)
-        .map_err(|e| format!("cannot open the PX4 link: {e}"))?;
-    let addr = link.local_addr().map_err(|e| e.to_string())?;
-    match options.endpoint {
-        Px4Endpoint::Tcp(_) => eprintln!("dirigible sim: waiting for PX4 on tcp://{addr}"),
-        Px4Endpoint::Udp(px4) => {
-            eprintln!("dirigible sim: sending to PX4 at udp://{px4} from {addr}")
+    let Some((mut time_us, period_us)) =
+        world_clock(airships.iter().map(|a| (a.instance, &a.sim)))?
+    else {
+        return Ok(());
+    };
+    let mut peers = airships
+        .iter()
+        .map(|a| {
+            Peer::open(a.endpoint, options.udp_peer_timeout)
+                .map_err(|e| format!("instance {}: cannot open the PX4 link: {e}", a.instance))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    // A formation's lines name their instance; a single airship's read as
+    // they always have (scripts wait for them).
+    let formation = airships.len() > 1;
+    let label = |instance: u8| {
+        if formation {
+            format!(" (instance {instance})")
+        } else {
+            String::new()
+        }
+    };
+    for (a, peer) in airships.iter().zip(&peers) {
+        let addr = peer.link.local_addr().map_err(|e| e.to_string())?;
+        let instance = label(a.instance);
+        match a.endpoint {
+            Px4Endpoint::Tcp(_) => {
+                eprintln!("dirigible sim: waiting for PX4 on tcp://{addr}{instance}")
+            }
+            Px4Endpoint::Udp(px4) => {
+                eprintln!("dirigible sim: sending to PX4 at udp://{px4} from {addr}{instance}")
+            }
         }
     }
-
-    let mut latest = Latest::default();
-    let mut guard = ControlsGuard::default();
-    let mut controls = no_controls();
-    let mut mode = Mode::Freewheel;
-    let mut truth_interval_us: Option<u64> = Some(0);
-    let mut next_truth_us = 0u64;
-    let mut next_heartbeat_us = 0u64;
-    let mut frames = Vec::new();
-    let mut datagrams = Vec::new();
-    let mut outgoing = Vec::with_capacity(4);
     // Before PX4 answers there is nobody to set the pace but the wall clock.
     let wall_speed = match options.speed {
         Speed::Max => Speed::Factor(1.0),
         s => s,
     };
-    let mut pacer = Pacer::new(wall_speed, sim.time_us);
+    let pace = |peers: &[Peer]| {
+        if peers.iter().all(|p| p.mode == Mode::Lockstep) {
+            options.speed
+        } else {
+            wall_speed
+        }
+    };
+    let mut speed = pace(&peers);
+    let mut pacer = Pacer::new(speed, time_us);
     let end_us = options.duration_s.map(|d| (d * 1e6) as u64);
 
-    while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| sim.time_us < e) {
+    while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| time_us < e) {
+        let mut sent_us = Vec::with_capacity(airships.len());
+        for (a, peer) in airships.iter_mut().zip(&mut peers) {
+            sent_us.push(peer.send_sensors(&mut a.sim, &mut a.recorder));
+        }
+        for ((a, peer), sent) in airships.iter_mut().zip(&mut peers).zip(sent_us) {
+            peer.await_answer(sent, a.sim.time_us, &mut a.recorder, stop);
+        }
+        if stop.load(Ordering::SeqCst) {
+            break;
+        }
+        for (a, peer) in airships.iter_mut().zip(&peers) {
+            a.sim
+                .advance(&peer.controls)
+                .map_err(|e| format!("instance {}: {e}", a.instance))?;
+            a.recorder
+                .truth(&a.sim.flight.model, &a.sim.flight.state, &a.sim.flight.env);
+        }
+        time_us += period_us;
+        let now = pace(&peers);
+        if now != speed {
+            speed = now;
+            pacer = Pacer::new(speed, time_us);
+        }
+        pacer.wait(time_us);
+    }
+    for (a, peer) in airships.iter_mut().zip(&peers) {
+        eprintln!(
+            "dirigible sim: link: {}; actuator controls refused {}{}",
+            peer.link.stats(),
+            peer.guard.refused,
+            label(a.instance)
+        );
+        a.recorder.finish().map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// One airship's side of its PX4 link and what it keeps between periods.
+struct Peer {
+    link: Link,
+    latest: Latest,
+    guard: ControlsGuard,
+    /// What flies the next period.
+    controls: Controls,
+    mode: Mode,
+    truth_interval_us: Option<u64>,
+    next_truth_us: u64,
+    next_heartbeat_us: u64,
+    frames: Vec<Frame>,
+    datagrams: Vec<(SocketAddr, Frame)>,
+    outgoing: Vec<MavMessage>,
+}
+
+impl Peer {
+    fn open(endpoint: Px4Endpoint, udp_peer_timeout: Duration) -> std::io::Result<Self> {
+        Ok(Peer {
+            link: Link::open(endpoint, udp_peer_timeout)?,
+            latest: Latest::default(),
+            guard: ControlsGuard::default(),
+            controls: no_controls(),
+            mode: Mode::Freewheel,
+            truth_interval_us: Some(0),
+            next_truth_us: 0,
+            next_heartbeat_us: 0,
+            frames: Vec::new(),
+            datagrams: Vec::new(),
+            outgoing: Vec::with_capacity(4),
+        })
+    }
+
+    /// Samples the sensors and sends them, with the truth message and the
+    /// heartbeat when due; the HIL_SENSOR's time.
+    fn send_sensors(&mut self, sim: &mut Simulator, recorder: &mut Recorder) -> u64 {
         let frame = sim.sample();
-        latest.update(&frame);
-        outgoing.clear();
-        outgoing.push(MavMessage::HIL_SENSOR(hil::hil_sensor(
+        self.latest.update(&frame);
+        self.outgoing.clear();
+        self.outgoing.push(MavMessage::HIL_SENSOR(hil::hil_sensor(
             &frame,
-            &latest,
-            mode == Mode::Freewheel,
+            &self.latest,
+            self.mode == Mode::Freewheel,
         )));
         if let Some(fix) = &frame.gps {
-            outgoing.push(MavMessage::HIL_GPS(hil::hil_gps(fix, frame.time_us)));
+            self.outgoing
+                .push(MavMessage::HIL_GPS(hil::hil_gps(fix, frame.time_us)));
         }
-        if let Some(interval) = truth_interval_us.filter(|_| sim.time_us >= next_truth_us) {
+        if let Some(interval) = self
+            .truth_interval_us
+            .filter(|_| sim.time_us >= self.next_truth_us)
+        {
             let accel = sim.specific_force();
             let s = &sim.flight.state;
-            outgoing.push(MavMessage::HIL_STATE_QUATERNION(hil::hil_state_quaternion(
-                s,
-                &sim.local,
-                &accel,
-                frame.time_us,
-            )));
-            next_truth_us = sim.time_us + interval.max(1);
+            self.outgoing
+                .push(MavMessage::HIL_STATE_QUATERNION(hil::hil_state_quaternion(
+                    s,
+                    &sim.local,
+                    &accel,
+                    frame.time_us,
+                )));
+            self.next_truth_us = sim.time_us + interval.max(1);
         }
-        if sim.time_us >= next_heartbeat_us {
-            outgoing.push(heartbeat());
-            next_heartbeat_us = sim.time_us + 1_000_000;
+        if sim.time_us >= self.next_heartbeat_us {
+            self.outgoing.push(heartbeat());
+            self.next_heartbeat_us = sim.time_us + 1_000_000;
         }
-        for m in &outgoing {
-            if let Some(bytes) = link.send(m) {
+        for m in &self.outgoing {
+            if let Some(bytes) = self.link.send(m) {
                 recorder.frame(&bytes);
             }
         }
-        link.flush();
+        self.link.flush();
+        frame.time_us
+    }
 
-        // PX4's answer to this HIL_SENSOR: in lockstep, wait for it.
+    /// PX4's answer to the HIL_SENSOR of `sent_us`: in lockstep, waits for
+    /// it (or for `stop`); sets the controls of the next period.
+    fn await_answer(
+        &mut self,
+        sent_us: u64,
+        sim_us: u64,
+        recorder: &mut Recorder,
+        stop: &Arc<AtomicBool>,
+    ) {
+        let t = sim_us as f64 * 1e-6;
         let waited_since = Instant::now();
         let mut next_warning = WAIT_WARNING_EVERY;
         loop {
-            frames.clear();
-            link.poll(&mut frames, &mut datagrams);
+            self.frames.clear();
+            self.link.poll(&mut self.frames, &mut self.datagrams);
             let answer = handle(
-                &frames,
-                frame.time_us,
-                &mut guard,
-                &mut link,
+                &self.frames,
+                sent_us,
+                &mut self.guard,
+                &mut self.link,
                 recorder,
-                &mut truth_interval_us,
+                &mut self.truth_interval_us,
             );
             if let Some(c) = answer.controls {
                 let now = if c.lockstep {
@@ -288,75 +415,47 @@ pub fn run(
                 } else {
                     Mode::Free
                 };
-                if mode != now {
-                    tracing::info!(t = sim.time_us as f64 * 1e-6, ?now, "PX4 answered");
-                    pacer = Pacer::new(
-                        if now == Mode::Lockstep {
-                            options.speed
-                        } else {
-                            wall_speed
-                        },
-                        sim.time_us,
-                    );
-                    mode = now;
+                if self.mode != now {
+                    tracing::info!(t, ?now, "PX4 answered");
+                    self.mode = now;
                 }
-                if mode == Mode::Free || answer.current {
-                    controls = c;
+                if self.mode == Mode::Free || answer.current {
+                    self.controls = c;
                 }
             }
-            if mode == Mode::Lockstep && answer.current {
+            if self.mode == Mode::Lockstep && answer.current {
                 // Answered: this step flies PX4's controls, even if PX4
                 // closed the link right after sending them.
-                break;
+                return;
             }
-            if mode != Mode::Freewheel && (!link.open_to_peer() || answer.started) {
-                tracing::warn!(
-                    t = sim.time_us as f64 * 1e-6,
-                    "PX4 gone: freewheeling with zero thrust"
-                );
-                mode = Mode::Freewheel;
-                controls = no_controls();
-                pacer = Pacer::new(wall_speed, sim.time_us);
-                break;
+            if self.mode != Mode::Freewheel && (!self.link.open_to_peer() || answer.started) {
+                tracing::warn!(t, "PX4 gone: freewheeling with zero thrust");
+                self.mode = Mode::Freewheel;
+                self.controls = no_controls();
+                return;
             }
-            if mode != Mode::Lockstep {
-                break;
+            if self.mode != Mode::Lockstep || stop.load(Ordering::SeqCst) {
+                return;
             }
             let waited = waited_since.elapsed();
             if waited >= next_warning {
                 tracing::warn!(
-                    t = sim.time_us as f64 * 1e-6,
+                    t,
                     "lockstep: waiting {:.0} s for PX4's HIL_ACTUATOR_CONTROLS",
                     waited.as_secs_f64()
                 );
                 next_warning += WAIT_WARNING_EVERY;
-                if let Link::Udp(u) = &mut link {
+                if let Link::Udp(u) = &mut self.link {
                     // A PX4 restarted on the same UDP port waits for a
                     // datagram before it starts; a paused one ignores it.
                     recorder.frame(&u.send(&heartbeat()));
                 }
             }
-            if stop.load(Ordering::SeqCst) {
-                break;
-            }
             // Blocks until PX4 speaks; the bound only brings the next
             // warning (and, over UDP, the peer's timeout) in time.
-            link.wait(next_warning.saturating_sub(waited));
+            self.link.wait(next_warning.saturating_sub(waited));
         }
-        if stop.load(Ordering::SeqCst) {
-            break;
-        }
-
-        sim.advance(&controls).map_err(|e| e.to_string())?;
-        recorder.truth(&sim.flight.model, &sim.flight.state, &sim.flight.env);
-        pacer.wait(sim.time_us);
     }
-    eprintln!(
-        "dirigible sim: link: {}; actuator controls refused {}",
-        link.stats(),
-        guard.refused
-    );
-    recorder.finish().map_err(|e| e.to_string())
 }
 
 /// Takes PX4's frames of one poll: actuator controls (the latest, and
