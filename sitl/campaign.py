@@ -623,14 +623,17 @@ def mission_run(spec, binary, work):
     for attempt in range(5):
         with Instance(start=spec.index + attempt) as instance:
             n = instance.number
-            daemon = Daemon([binary, "run", "--instance", str(n), "--scenario", "scenario.toml",
+            # PX4's rule sends every API link above instance 9 to 14549:
+            # runs side by side keep one port each.
+            daemon = Daemon([binary, "run", "--instance", str(n), "--api-address", f"127.0.0.1:{14540 + n}",
+                             "--scenario", "scenario.toml",
                              "--speed-factor", mission.speed_factor, "--duration", repr(mission.max_duration_s),
                              "--truth", "truth.csv", "--tlog", "flight.tlog", "--params", "params.toml"], cwd=work)
             if not daemon.ready:
                 stderr = daemon.stop()
                 if daemon.proc.returncode == EXIT_INPUT:
                     return Flown({"input_error": stderr.strip()}, None, stderr)
-                if "cannot open the MAVLink links" in stderr:
+                if "is in use" in stderr:
                     continue  # something took a port after the bind test
                 raise RuntimeError(f"dirigible run did not start: {stderr.strip()}")
             started = time.monotonic()

@@ -2,7 +2,8 @@
 //! PX4 SITL vehicle that ground stations and MAVSDK scripts connect to;
 //! with `--count K`, K of them in one world, as PX4's multi-vehicle SITL.
 
-use std::path::{Path, PathBuf};
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
 
 use super::Failure;
 use super::sim::RunArgs;
@@ -10,10 +11,10 @@ use super::world::{fleet, per_instance};
 use crate::autopilot::GeoPoint;
 use crate::autopilot::pilot::Pilot;
 use crate::config::LoadedModel;
-use crate::daemon::run::{self, HilTransport, RunOptions, Vehicle};
+use crate::daemon::run::{self, HilTransport, Remotes, RunOptions, Vehicle};
 use crate::daemon::{self, Recorder};
 use crate::link::Loss;
-use crate::link::udp::{API_LOCAL_PORT, API_REMOTE_PORT, GCS_LOCAL_PORT, GCS_REMOTE_PORT};
+use crate::link::udp::{GCS_REMOTE_PORT, api_remote_port};
 use crate::simulator::Simulator;
 use crate::vehicle::telemetry::StreamProfile;
 use crate::vehicle::{Identity, Services, param_file};
@@ -26,34 +27,42 @@ pub struct RunCmdArgs {
     /// 127.0.0.1 (the autopilot's end on 4560+N) instead of in process.
     #[arg(long)]
     pub hil_over_udp: bool,
-    /// Parameter file (default: next to the model file, NAME.params.toml;
+    /// Parameter file (default: NAME.params.toml in the working directory;
     /// NAME.params.N.toml for instance N). With --count, instance N's is
     /// this file's name with .N before its extension.
     #[arg(long)]
     pub params: Option<PathBuf>,
+    /// Where the ground station listens, HOST:PORT (default 127.0.0.1:14550);
+    /// any address but loopback makes the link's port open on every
+    /// interface, as PX4's `mavlink start -t`.
+    #[arg(long)]
+    pub gcs_address: Option<SocketAddr>,
+    /// Where the API client (MAVSDK) listens, HOST:PORT (default
+    /// 127.0.0.1:14540+N, 14549 above instance 9, as PX4); with --count,
+    /// instance N + i's is PORT + i.
+    #[arg(long)]
+    pub api_address: Option<SocketAddr>,
+    /// Send both links to this host, at their default ports (PX4's `-t`
+    /// partner address); --gcs-address and --api-address override it.
+    #[arg(long)]
+    pub partner: Option<IpAddr>,
     /// Drop this fraction of the datagrams on the GCS and API links, each
     /// direction, seeded by --seed (for tests of the protocols under loss).
     #[arg(long, hide = true)]
     pub inject_loss: Option<f64>,
 }
 
-/// Where a model's parameters are kept: next to its file when it is one on
-/// disk, else (a model built into the binary) in the user's data folder.
+/// Where a model's parameters are kept unless --params names a file: in
+/// the working directory, `NAME.params.toml` (`NAME.params.N.toml` for
+/// instance N), as PX4 SITL keeps instance N's in the folder it runs in
+/// (`build/px4_sitl_default/rootfs/N/parameters.bson`); never beside the
+/// model file, which may be in the source tree or an installed package.
 fn params_path(loaded: &LoadedModel, instance: u8) -> PathBuf {
     let name = loaded.name();
-    let file = match instance {
+    PathBuf::from(match instance {
         0 => format!("{name}.params.toml"),
         n => format!("{name}.params.{n}.toml"),
-    };
-    let path = &loaded.source.path;
-    if path.is_file() {
-        path.parent().unwrap_or(Path::new(".")).join(file)
-    } else {
-        dirs::data_dir()
-            .unwrap_or_else(std::env::temp_dir)
-            .join("dirigible")
-            .join(file)
-    }
+    })
 }
 
 pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
@@ -105,7 +114,6 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
         }
     );
     for v in &vehicles {
-        let n = u16::from(v.instance);
         // (+ 0.0 prints a resting −0.0 as 0.0.)
         let start = v.sim.flight.state.position;
         eprintln!(
@@ -115,16 +123,19 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
             start.x + 0.0,
             start.y + 0.0
         );
-        eprintln!(
-            "  ground station (QGroundControl, MAVProxy): udp 127.0.0.1:{} -> 127.0.0.1:{GCS_REMOTE_PORT}",
-            GCS_LOCAL_PORT + n
-        );
-        eprintln!(
-            "  API (MAVSDK): udp 127.0.0.1:{} -> 127.0.0.1:{}; connect with udpin://0.0.0.0:{}",
-            API_LOCAL_PORT + n,
-            API_REMOTE_PORT + n,
-            API_REMOTE_PORT + n
-        );
+        let ends = |link: &crate::link::UdpLink| {
+            let local = link
+                .local_addr()
+                .map_or_else(|e| format!("({e})"), |a| a.to_string());
+            let remote = link
+                .remote()
+                .map_or_else(|| "(first peer)".to_string(), |a| a.to_string());
+            (local, remote, link.remote().map_or(0, |a| a.port()))
+        };
+        let (local, remote, _) = ends(&v.links[run::GCS_LINK]);
+        eprintln!("  ground station (QGroundControl, MAVProxy): udp {local} -> {remote}");
+        let (local, remote, port) = ends(&v.links[run::API_LINK]);
+        eprintln!("  API (MAVSDK): udp {local} -> {remote}; connect with udpin://0.0.0.0:{port}");
         eprintln!("  parameters: {}", v.params_path.display());
     }
     eprintln!("  Ctrl-C stops");
@@ -149,6 +160,31 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+/// Where instance `instance`'s links send, from --partner, --gcs-address and
+/// --api-address (None: PX4's defaults). The ground station's address is
+/// every instance's, as PX4's instances all send to 14550; a named API
+/// port shifts with the instance.
+fn remotes(args: &RunCmdArgs, instance: u8) -> Result<Remotes, Failure> {
+    let offset = instance - args.run.instance;
+    let partner = |port: u16| args.partner.map(|ip| SocketAddr::new(ip, port));
+    let api = match args.api_address {
+        Some(a) => {
+            let port = a.port().checked_add(u16::from(offset)).ok_or_else(|| {
+                Failure::Input(format!(
+                    "--api-address {a} with --count {}: the ports run past 65535",
+                    args.run.count
+                ))
+            })?;
+            Some(SocketAddr::new(a.ip(), port))
+        }
+        None => partner(api_remote_port(instance)),
+    };
+    Ok(Remotes {
+        gcs: args.gcs_address.or(partner(GCS_REMOTE_PORT)),
+        api,
+    })
+}
+
 /// Instance `instance` of the run: its parameters, identity, links,
 /// autopilot and logs around `sim`.
 fn vehicle(
@@ -161,17 +197,7 @@ fn vehicle(
     let count = args.run.count;
     let params_path = match &args.params {
         Some(p) => per_instance(p, instance, count),
-        None => {
-            // The default folder (the user's data folder for a shipped
-            // model) may not exist yet; a folder the user named must.
-            let p = params_path(loaded, instance);
-            if let Some(folder) = p.parent()
-                && let Err(e) = std::fs::create_dir_all(folder)
-            {
-                tracing::warn!(folder = %folder.display(), error = %e, "cannot create the parameters' folder");
-            }
-            p
-        }
+        None => params_path(loaded, instance),
     };
     let params = param_file::load(&params_path)?;
 
@@ -187,11 +213,8 @@ fn vehicle(
             .wrapping_add(u64::from(instance - args.run.instance) << 8),
         ..l
     });
-    let links = run::vehicle_links(instance, loss, identity.system_id).map_err(|e| {
-        Failure::Runtime(format!(
-            "instance {instance}: cannot open the MAVLink links: {e}"
-        ))
-    })?;
+    let links = run::vehicle_links(instance, loss, identity.system_id, remotes(args, instance)?)
+        .map_err(Failure::Runtime)?;
     let services = Services::new(
         identity,
         &[StreamProfile::Normal, StreamProfile::Onboard],

@@ -215,26 +215,52 @@ fn deliver(message: &MavMessage, pilot: &mut Pilot) {
     }
 }
 
-/// The GCS link and the API link of instance N, in [`GCS_LINK`], [`API_LINK`] order.
+/// Where a vehicle's links send (PX4's `mavlink start -t PARTNER -o PORT`);
+/// `None`: PX4 SITL's defaults for the instance, on loopback.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Remotes {
+    pub gcs: Option<SocketAddr>,
+    pub api: Option<SocketAddr>,
+}
+
+/// The GCS link and the API link of instance N, in [`GCS_LINK`], [`API_LINK`]
+/// order. A port that is taken is an error that names it and the way out.
 pub fn vehicle_links(
     instance: u8,
     loss: Option<Loss>,
     system_id: u8,
-) -> std::io::Result<Vec<UdpLink>> {
-    [UdpConfig::gcs(instance), UdpConfig::api(instance)]
-        .into_iter()
-        .enumerate()
-        .map(|(i, mut config)| {
-            config.system_id = system_id;
-            config.component_id = 1;
-            // Each link's loss pattern is its own.
-            config.loss = loss.map(|l| Loss {
-                seed: l.seed.wrapping_add(i as u64),
-                ..l
-            });
-            UdpLink::bind(config)
+    remotes: Remotes,
+) -> Result<Vec<UdpLink>, String> {
+    [
+        ("ground-station", UdpConfig::gcs(instance), remotes.gcs),
+        ("API", UdpConfig::api(instance), remotes.api),
+    ]
+    .into_iter()
+    .enumerate()
+    .map(|(i, (name, config, remote))| {
+        let mut config = match remote {
+            Some(r) => config.toward(r),
+            None => config,
+        };
+        config.system_id = system_id;
+        config.component_id = 1;
+        // Each link's loss pattern is its own.
+        config.loss = loss.map(|l| Loss {
+            seed: l.seed.wrapping_add(i as u64),
+            ..l
+        });
+        let bind = config.bind;
+        UdpLink::bind(config).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::AddrInUse {
+                format!(
+                    "udp {bind}, the {name} link of instance {instance}, is in use (another `dirigible run` or PX4 SITL instance {instance}?): pass --instance N for the ports of another instance"
+                )
+            } else {
+                format!("cannot open the {name} link on udp {bind}: {e}")
+            }
         })
-        .collect()
+    })
+    .collect()
 }
 
 /// Counters printed at exit, per vehicle.

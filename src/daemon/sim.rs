@@ -230,8 +230,13 @@ pub fn run(
     let mut peers = airships
         .iter()
         .map(|a| {
-            Peer::open(a.endpoint, options.udp_peer_timeout)
-                .map_err(|e| format!("instance {}: cannot open the PX4 link: {e}", a.instance))
+            Peer::open(a.endpoint, options.udp_peer_timeout).map_err(|e| match a.endpoint {
+                Px4Endpoint::Tcp(addr) if e.kind() == std::io::ErrorKind::AddrInUse => format!(
+                    "tcp {addr}, the simulator port of PX4 instance {}, is in use (another `dirigible sim` or simulator?): pass --instance N for another instance's port",
+                    a.instance
+                ),
+                _ => format!("instance {}: cannot open the PX4 link: {e}", a.instance),
+            })
         })
         .collect::<Result<Vec<_>, _>>()?;
     // A formation's lines name their instance; a single airship's read as

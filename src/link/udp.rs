@@ -55,6 +55,20 @@ pub const GCS_REMOTE_PORT: u16 = 14550;
 pub const API_LOCAL_PORT: u16 = 14580;
 /// Where MAVSDK listens for instance 0.
 pub const API_REMOTE_PORT: u16 = 14540;
+/// Where MAVSDK listens for every instance above 9: PX4 sends them all to
+/// one port, since 14540 + 10 would be the ground station's 14550.
+pub const API_REMOTE_PORT_ABOVE_9: u16 = 14549;
+
+/// The port PX4 instance `instance` sends its API link to: 14540 + N, and
+/// 14549 above instance 9 (`px4-rc.mavlink`: `[ "$px4_instance" -gt 9 ] &&
+/// udp_offboard_port_remote=14549`).
+pub fn api_remote_port(instance: u8) -> u16 {
+    if instance > 9 {
+        API_REMOTE_PORT_ABOVE_9
+    } else {
+        API_REMOTE_PORT + u16::from(instance)
+    }
+}
 /// Silence after which a peer is forgotten: several periods of the 1 Hz
 /// heartbeat every MAVLink component sends, and longer than MAVSDK's own
 /// 3 s heartbeat timeout.
@@ -127,13 +141,33 @@ impl UdpConfig {
         }
     }
 
-    /// The API link of PX4 instance `instance`:
-    /// 127.0.0.1:14580+i towards 127.0.0.1:14540+i, at PX4 SITL's data rate.
+    /// The API link of PX4 instance `instance`: 127.0.0.1:14580+i towards
+    /// 127.0.0.1:[`api_remote_port`], at PX4 SITL's data rate.
     pub fn api(instance: u8) -> Self {
         UdpConfig {
-            remote: Some(localhost(API_REMOTE_PORT + u16::from(instance))),
+            remote: Some(localhost(api_remote_port(instance))),
             max_output_bytes_per_s: Some(PX4_SITL_LINK_RATE),
             ..Self::new(localhost(API_LOCAL_PORT + u16::from(instance)))
+        }
+    }
+
+    /// The same link sending to `remote` (PX4's `mavlink start -t PARTNER
+    /// -o PORT`). A loopback remote keeps the loopback binding; any other
+    /// is reached from every interface (the unspecified address, as PX4's
+    /// MAVLink module binds), on the same local port, since a socket bound
+    /// to 127.0.0.1 can send only to loopback.
+    pub fn toward(self, remote: SocketAddr) -> Self {
+        let bind = if remote.ip().is_loopback() {
+            self.bind
+        } else if remote.is_ipv4() {
+            SocketAddr::from((Ipv4Addr::UNSPECIFIED, self.bind.port()))
+        } else {
+            SocketAddr::from((std::net::Ipv6Addr::UNSPECIFIED, self.bind.port()))
+        };
+        UdpConfig {
+            bind,
+            remote: Some(remote),
+            ..self
         }
     }
 }
@@ -248,6 +282,11 @@ impl UdpLink {
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
         self.socket.local_addr()
+    }
+
+    /// Where the link sends while no peer is known.
+    pub fn remote(&self) -> Option<SocketAddr> {
+        self.remote
     }
 
     /// The peers heard from within the peer timeout, as of the last poll.
@@ -469,6 +508,26 @@ fn learn(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn api_ports_follow_px4_instances_and_stop_short_of_the_ground_station_port() {
+        assert_eq!(api_remote_port(0), 14540);
+        assert_eq!(api_remote_port(9), 14549);
+        assert_eq!(api_remote_port(10), 14549);
+        assert_eq!(api_remote_port(200), 14549);
+        assert_eq!(UdpConfig::api(3).remote, Some(localhost(14543)));
+    }
+
+    #[test]
+    fn a_remote_partner_is_reached_from_every_interface_a_loopback_one_from_loopback() {
+        let near = UdpConfig::gcs(2).toward(SocketAddr::from(([127, 0, 0, 2], 14550)));
+        assert_eq!(near.bind, localhost(18572));
+        assert_eq!(near.remote, Some(SocketAddr::from(([127, 0, 0, 2], 14550))));
+        let far = UdpConfig::api(1).toward(SocketAddr::from(([192, 168, 1, 20], 14541)));
+        assert_eq!(far.bind, SocketAddr::from(([0, 0, 0, 0], 14581)));
+        let v6 = UdpConfig::api(0).toward("[fe80::1]:14540".parse().unwrap());
+        assert_eq!(v6.bind, "[::]:14580".parse().unwrap());
+    }
     use mavlink::dialects::common::{HEARTBEAT_DATA, TIMESYNC_DATA};
 
     fn link() -> UdpLink {

@@ -16,6 +16,7 @@ import fly_plan  # noqa: E402
 from dirigible_daemon import cache_dir, daemons, dirigible, pytest_configure  # noqa: E402,F401
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mission_flight import HOME, GcsListener, read_truth  # noqa: E402
+from vehicle import api_address  # noqa: E402
 
 # Simulated seconds per wall-clock second; the issue asks for at least 10.
 SPEED = 20.0
@@ -66,7 +67,7 @@ def mission_run(dirigible, daemons, tmp_path):
                 "--speed-factor", str(speed), "--seed", str(seed),
                 "--home", ",".join(map(str, HOME)),
                 "--truth", str(truth), "--tlog", str(tlog),
-                "--params", str(tmp_path / "params.toml"), *extra]
+                "--params", str(tmp_path / "params.toml"), *api_address(instance), *extra]
         if scenario is not None:
             args += ["--scenario", str(scenario)]
         gcs = GcsListener()

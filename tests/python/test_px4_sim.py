@@ -9,6 +9,7 @@ import os
 import random
 import socket
 import struct
+import subprocess
 import time
 
 import numpy as np
@@ -286,3 +287,15 @@ def test_tlog_reads_back_in_order(daemons, dirigible, tmp_path):
     # In lockstep each HIL_SENSOR is followed by PX4's answer before the next.
     tail = [k for k in kinds if k in ("HIL_SENSOR", "HIL_ACTUATOR_CONTROLS")][-200:]
     assert all(a != b for a, b in zip(tail, tail[1:]))
+
+
+def test_a_taken_simulator_port_is_named_with_the_way_out(daemons, dirigible, cache_dir):
+    port = free_port()
+    daemons([dirigible, "sim", "--tcp", f"127.0.0.1:{port}"], "waiting for PX4")
+    second = subprocess.run([dirigible, "sim", "--tcp", f"127.0.0.1:{port}", "--duration", "1"],
+                            capture_output=True, text=True, timeout=120,
+                            env=dict(os.environ, DIRIGIBLE_CACHE_DIR=cache_dir))
+    print(second.stderr.strip())
+    assert second.returncode == 1
+    assert f"tcp 127.0.0.1:{port}, the simulator port of PX4 instance 0, is in use" in second.stderr
+    assert "pass --instance N" in second.stderr

@@ -6,7 +6,9 @@ connection.
 
 Ports are those of PX4 SITL instance N: the vehicle's GCS link is
 127.0.0.1:18570+N → 127.0.0.1:14550, its API link 127.0.0.1:14580+N →
-127.0.0.1:14540+N; its system id is N+1, its component 1."""
+127.0.0.1:14540+N; its system id is N+1, its component 1. Above instance 9
+PX4 sends every API link to 14549; the tests name 14540+N instead
+(`--api-address`), so that no two tests' vehicles share a port."""
 
 import asyncio
 import contextlib
@@ -71,9 +73,16 @@ def start(daemons, dirigible, tmp_path, instance, *extra, speed="5", params=None
     params = str(params or tmp_path / f"params.{instance}.toml")
     lat, lon, alt = home
     args = [dirigible, "run", "--instance", str(instance), "--params", params,
-            "--speed-factor", str(speed), "--home", f"{lat},{lon},{alt}", "--seed", "7", *extra]
+            "--speed-factor", str(speed), "--home", f"{lat},{lon},{alt}", "--seed", "7",
+            *api_address(instance), *extra]
     d = daemons(args, READY)
     return Vehicle(d, instance, params, float(speed) if speed != "max" else None)
+
+
+def api_address(instance):
+    """The --api-address that keeps instance N's API link on 14540+N above
+    instance 9 too (PX4's own rule sends them all to 14549)."""
+    return ["--api-address", f"127.0.0.1:{14540 + instance}"] if instance > 9 else []
 
 
 class Timeout(AssertionError):
@@ -105,10 +114,10 @@ class MavSocket:
         self.received = 0
 
     @classmethod
-    def listen(cls, port, **kw):
+    def listen(cls, port, host="127.0.0.1", **kw):
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
-        s.bind(("127.0.0.1", port))
+        s.bind((host, port))
         return cls(s, None, **kw)
 
     @classmethod
