@@ -54,7 +54,8 @@ pub const LAND_SLOW_HEIGHT: f64 = 5.0;
 /// Touch-down: vertical speed below this for [`LANDED_TIME`], m/s.
 const LANDED_SPEED: f64 = 0.1;
 const LANDED_TIME: Duration = Duration::from_secs(2);
-/// Takeoff and RTL altitude targets count as reached this close, m.
+/// A takeoff's or a return's climb is done this close to its altitude, m;
+/// the hold that follows settles on the altitude itself.
 const ALT_REACHED: f64 = 1.0;
 /// Most plain items (DO_*) processed in one update: a DO_JUMP onto itself
 /// repeats forever without hanging the loop.
@@ -86,6 +87,8 @@ pub struct Context<'a> {
     pub home_alt_msl: f64,
     pub params: &'a Params,
     pub plan: &'a Plan,
+    /// The rally points a return may go to instead of home (RTL_TYPE).
+    pub rally: &'a Plan,
     /// The controllers' braking authority: forward acceleration, m/s², the
     /// largest yaw rate, rad/s, and the yaw acceleration the heading loop
     /// plans with, rad/s² (for turn radii).
@@ -110,6 +113,13 @@ impl Context<'_> {
 
     fn f(&self, name: &str) -> f64 {
         f64::from(self.params.float(name))
+    }
+
+    /// How close in height a position item counts as reached, m: PX4's
+    /// `Navigator::get_altitude_acceptance_radius` (NAV_MC_ALT_RAD for the
+    /// vehicles that hover, an airship among them).
+    fn alt_acceptance(&self) -> f64 {
+        self.f("NAV_MC_ALT_RAD")
     }
 
     /// A global point in the local frame.
@@ -226,12 +236,30 @@ pub struct Hold {
     pub speed: Option<f64>,
 }
 
+/// A return: climb, cruise at the return altitude to the destination
+/// (home or a rally point, chosen when it starts), descend, land there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Return {
-    Climb { xy: Vector2<f64>, down: f64 },
-    Cruise { from: Vector2<f64>, down: f64 },
-    Descend,
+    Climb {
+        xy: Vector2<f64>,
+        down: f64,
+        to: Destination,
+    },
+    Cruise {
+        from: Vector2<f64>,
+        down: f64,
+        to: Destination,
+    },
+    Descend(Destination),
     Land(Landing),
+}
+
+/// Where a return lands: home, or a rally point at its altitude (PX4's
+/// `RTL::_destination`, whose altitude the descent is measured from).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Destination {
+    /// North, east and down of the point, local frame.
+    pub point: Vector3<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -721,8 +749,10 @@ fn step_item(
                     radius = radius.max(anticipation.min(0.5 * leg_out.norm()));
                 }
             }
-            let altitude_ok = item.command != MAV_CMD_NAV_LOITER_TO_ALT
-                || (here.z - target.z).abs() < ALT_REACHED;
+            // In 3-D, as PX4's `MissionBlock::is_mission_item_reached_or_completed`:
+            // over the point and at its height, so that a waypoint above
+            // the last is not reported (nor left) while the ship still climbs.
+            let altitude_ok = (here.z - target.z).abs() < ctx.alt_acceptance();
             if m.arrived.is_none() && (here.xy() - target.xy()).norm() <= radius && altitude_ok {
                 m.arrived = Some(ctx.now);
                 events.push(Event::Reached(seq));
@@ -739,7 +769,10 @@ fn step_item(
         MAV_CMD_NAV_LOITER_UNLIM | MAV_CMD_NAV_LOITER_TIME => {
             let target = ctx.item_position(item);
             let from = m.leg_from.unwrap_or(here).xy();
-            if m.arrived.is_none() && (here.xy() - target.xy()).norm() <= ctx.acceptance(item) {
+            if m.arrived.is_none()
+                && (here.xy() - target.xy()).norm() <= ctx.acceptance(item)
+                && (here.z - target.z).abs() < ctx.alt_acceptance()
+            {
                 m.arrived = Some(ctx.now);
                 events.push(Event::Reached(seq));
             }
@@ -1053,61 +1086,103 @@ pub fn fly_to(
     }
 }
 
+/// Where a return goes, by RTL_TYPE (PX4 `rtl.cpp`, `RTL::findRtlDestination`;
+/// the Return mode's documentation): 0 and 3, the closest of home and the
+/// rally points; 1, the closest rally point, else home; 2 and 4 (the
+/// mission-path returns, flown here as direct ones), home; 5, the closest
+/// rally point, else `None`: land where it is. Mission landing patterns
+/// (DO_LAND_START) are not among the destinations.
+fn return_destination(ctx: &Context) -> Option<Destination> {
+    let here = ctx.xy();
+    let home = Destination { point: ctx.home };
+    let closest_rally = ctx
+        .rally
+        .items
+        .iter()
+        .filter(|item| item.frame != ItemFrame::Mission)
+        .map(|item| Destination {
+            point: ctx.item_position(item),
+        })
+        .min_by(|a, b| {
+            let d = |p: &Destination| (p.point.xy() - here).norm();
+            d(a).total_cmp(&d(b))
+        });
+    let distance = |d: &Destination| (d.point.xy() - here).norm();
+    match ctx.params.int("RTL_TYPE") {
+        1 => Some(closest_rally.unwrap_or(home)),
+        2 | 4 => Some(home),
+        5 => closest_rally,
+        _ => Some(match closest_rally {
+            Some(r) if distance(&r) < distance(&home) => r,
+            _ => home,
+        }),
+    }
+}
+
 /// The return's first phase: climb to RTL_RETURN_ALT above home if lower
 /// (PX4 `rtl.cpp`: the return altitude is the higher of it and the present
-/// one), then cruise home.
+/// one), then cruise to the destination; with none (RTL_TYPE 5 without
+/// rally points), land where it is.
 fn start_return(ctx: &Context) -> Return {
     let here = ctx.nav.position;
+    let Some(to) = return_destination(ctx) else {
+        return Return::Land(Landing::at(here.xy()));
+    };
     let down = (ctx.home.z - ctx.f("RTL_RETURN_ALT")).min(here.z);
     if here.z - down > ALT_REACHED {
         Return::Climb {
             xy: here.xy(),
             down,
+            to,
         }
     } else {
         Return::Cruise {
             from: here.xy(),
             down,
+            to,
         }
     }
 }
 
-/// One update of a return; true once landed at home.
+/// One update of a return; true once landed at its destination.
 fn return_home(ctx: &Context, r: &mut Return, cruise: f64) -> (Setpoint, bool) {
     let here = ctx.nav.position;
-    let home = ctx.home;
-    let descend_down = home.z - ctx.f("RTL_DESCEND_ALT").max(0.0);
     match r {
-        Return::Climb { xy, down } => {
+        Return::Climb { xy, down, to } => {
             let target = Vector3::new(xy.x, xy.y, *down);
             if (here.z - *down).abs() < ALT_REACHED {
                 *r = Return::Cruise {
                     from: here.xy(),
                     down: *down,
+                    to: *to,
                 };
             }
             (hold_at(ctx, &target, None), false)
         }
-        Return::Cruise { from, down } => {
-            let target = Vector3::new(home.x, home.y, *down);
+        Return::Cruise { from, down, to } => {
+            let dest = to.point;
+            let target = Vector3::new(dest.x, dest.y, *down);
             let sp = fly_to(ctx, *from, &target, cruise, true, None);
             let arrival = ctx.f("NAV_ACC_RAD").max(0.5 * ctx.hull_length);
-            if (here.xy() - home.xy()).norm() <= arrival {
-                *r = Return::Descend;
+            if (here.xy() - dest.xy()).norm() <= arrival {
+                *r = Return::Descend(*to);
             }
             (sp, false)
         }
-        Return::Descend => {
+        Return::Descend(to) => {
+            let dest = to.point;
+            let descend_down = dest.z - ctx.f("RTL_DESCEND_ALT").max(0.0);
             let down = descend_down.max(here.z.min(descend_down));
-            let target = Vector3::new(home.x, home.y, down);
+            let target = Vector3::new(dest.x, dest.y, down);
             if here.z >= descend_down - ALT_REACHED {
-                *r = Return::Land(Landing::at(home.xy()));
+                *r = Return::Land(Landing::at(dest.xy()));
             }
             (hold_at(ctx, &target, None), false)
         }
         Return::Land(l) => {
             if l.touched_down {
-                let mut sp = hold_at(ctx, &home, None);
+                let xy = l.xy;
+                let mut sp = hold_at(ctx, &Vector3::new(xy.x, xy.y, here.z), None);
                 sp.vertical = Vertical::Climb(-ctx.f("AS_LAND_SPD"));
                 return (sp, false);
             }
@@ -1120,7 +1195,7 @@ fn return_home(ctx: &Context, r: &mut Return, cruise: f64) -> (Setpoint, bool) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::autopilot::plan::MissionStore;
+    use crate::autopilot::plan::{MissionStore, PlanType};
     use mavlink::dialects::common::MavCmd::*;
     use nalgebra::UnitQuaternion;
 
@@ -1155,6 +1230,7 @@ mod tests {
             home_alt_msl: ORIGIN.2,
             params,
             plan,
+            rally: plan,
             brake_accel: 1.0,
             yaw_rate_max: 0.35,
             yaw_accel: 0.7,
@@ -1221,6 +1297,71 @@ mod tests {
             assert!(g.update(&c, &mut events).is_some());
         }
         (g, events)
+    }
+
+    #[test]
+    fn a_waypoint_above_the_ship_is_reached_only_at_its_height() {
+        // The ship over the waypoint, 15 m below it: not reached, and
+        // asked to climb there; within NAV_MC_ALT_RAD of it: reached.
+        let store = MissionStore::with_mission(vec![
+            at(MAV_CMD_NAV_WAYPOINT, [0.0; 4], 0.0, 0.0, 25.0),
+            at(MAV_CMD_NAV_WAYPOINT, [0.0; 4], 100.0, 0.0, 25.0),
+        ]);
+        let plan = store.mission();
+        let (g, events) = run(plan, &nav_at(0.0, 0.0, -10.0), 5);
+        assert!(events.is_empty(), "{events:?}");
+        assert_eq!(g.mission_status(plan, true).0, 0);
+        let alt_rad = f64::from(Params::default().float("NAV_MC_ALT_RAD"));
+        let (_, events) = run(plan, &nav_at(0.0, 0.0, -25.0 + 1.5 * alt_rad), 3);
+        assert!(events.is_empty(), "{events:?}");
+        let (_, events) = run(plan, &nav_at(0.0, 0.0, -25.0 + 0.5 * alt_rad), 3);
+        assert_eq!(events.first(), Some(&Event::Reached(0)));
+    }
+
+    #[test]
+    fn a_return_goes_to_the_closest_of_home_and_the_rally_points_by_rtl_type() {
+        let f = frame();
+        let mission = Plan::default();
+        let mut store = MissionStore::default();
+        let rally = |n: f64, e: f64| {
+            let mut item = at(MAV_CMD_NAV_RALLY_POINT, [0.0; 4], n, e, 0.0);
+            item.autocontinue = false;
+            item
+        };
+        store.set(
+            PlanType::Rally,
+            vec![rally(0.0, 40.0), rally(0.0, -60.0)],
+            0,
+        );
+        let none = MissionStore::default();
+        let nav = nav_at(0.0, 70.0, -30.0);
+        let dest = |rtl_type: i32, rallies: &Plan| {
+            let mut p = Params::default();
+            p.set("RTL_TYPE", crate::autopilot::params::Value::Int(rtl_type))
+                .unwrap();
+            let mut c = ctx(0.0, &nav, &f, &p, &mission);
+            c.rally = rallies;
+            return_destination(&c).map(|d| d.point.xy())
+        };
+        let near = |v: Option<Vector2<f64>>, e: f64| {
+            v.is_some_and(|v| (v - Vector2::new(0.0, e)).norm() < 0.01)
+        };
+        // 70 m east: the rally point 40 m east is 30 m off, home 70 m.
+        assert!(near(dest(0, store.rally()), 40.0));
+        assert!(near(dest(3, store.rally()), 40.0));
+        assert!(near(dest(1, store.rally()), 40.0));
+        assert!(near(dest(2, store.rally()), 0.0));
+        assert!(near(dest(5, store.rally()), 40.0));
+        // Without rally points: home, except 5, which lands where it is.
+        assert!(near(dest(0, none.rally()), 0.0));
+        assert!(near(dest(1, none.rally()), 0.0));
+        assert_eq!(dest(5, none.rally()), None);
+        // Nearer home than any rally point: home.
+        let nav = nav_at(0.0, 10.0, -30.0);
+        let p = Params::default();
+        let mut c = ctx(0.0, &nav, &f, &p, &mission);
+        c.rally = store.rally();
+        assert!(return_destination(&c).is_some_and(|d| d.point.xy().norm() < 0.01));
     }
 
     #[test]

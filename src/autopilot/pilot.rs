@@ -466,6 +466,7 @@ impl Pilot {
             home_alt_msl: home_alt,
             params: &self.params,
             plan,
+            rally: uplink.plans.rally(),
             brake_accel,
             yaw_rate_max: gains.yaw_rate_max,
             yaw_accel: self.controller.planned_yaw_accel(0.0),
