@@ -684,7 +684,7 @@ fn mag_baro_gps_and_pitot_noise_have_their_specified_statistics() {
     let step_us = (dt * 1e6) as u64;
     for i in 0..fixes as u64 {
         let t = i * step_us + (gps_spec.delay_s * 1e6) as u64;
-        gps.take_fix(&rest, &frame, i * step_us, dt, false, &mut rng);
+        gps.take_fix(&rest, &frame, i * step_us, dt, None, &mut rng);
         let fix = gps.due(t).expect("the fix is out after the latency");
         let ned =
             frame.geodetic_to_ned(&Geodetic::from_degrees(fix.lat_deg, fix.lon_deg, fix.alt_m));

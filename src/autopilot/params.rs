@@ -174,6 +174,7 @@ pub const TABLE: &[Def] = &[
     float("RTL_RETURN_ALT", 30.0, 0.0, 1000.0, "m", "Height above home to return at"),
     float("SENS_DPRES_OFF", 0.0, -1000.0, 1000.0, "Pa", "Differential pressure sensor offset"),
     int("SYS_AUTOSTART", 2507, 0.0, 9_999_999.0, "", "Airframe id; 2507 is PX4's cloudship"),
+    int("SYS_FAILURE_EN", 0, 0.0, 1.0, "", "Failure injection over MAVLink (MAV_CMD_INJECT_FAILURE): 0 refused, 1 taken"),
     int("SYS_HITL", 0, -1.0, 2.0, "", "Hardware in the loop: 0 off (MAVSDK reads it)"),
 ];
 

@@ -192,11 +192,23 @@ fn vehicle(
             "instance {instance}: cannot open the MAVLink links: {e}"
         ))
     })?;
+    // The model's thrusters in file order are PX4's MOTOR1, MOTOR2, … (the
+    // cloudship's: PWM_MAIN_FUNC 101, 102, 103 on channels 0, 1, 3).
+    let motors = sim
+        .flight
+        .model
+        .reduced
+        .airframe
+        .thrusters
+        .iter()
+        .map(|t| t.channel)
+        .collect();
     let services = Services::new(
         identity,
         &[StreamProfile::Normal, StreamProfile::Onboard],
         params,
-    );
+    )
+    .with_motors(motors);
     let home = sim.local.home();
     let pilot = Pilot::new(
         &sim.flight.model.reduced.airframe,

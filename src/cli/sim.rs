@@ -48,7 +48,8 @@ pub struct RunArgs {
     /// Scenario file for the start, environment, wind and failures.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Inject a failure: gps-loss@T[..T2], stuck:SENSOR@T[..T2], motor:CH@T[..T2].
+    /// Inject a failure: gps-loss@T[..T2], stuck:SENSOR@T[..T2], off:SENSOR@T[..T2],
+    /// wrong:SENSOR@T[..T2], motor:CH@T[..T2].
     #[arg(long = "fail", value_parser = Failure::parse)]
     pub failures: Vec<Failure>,
     /// Stop after this many simulated seconds.

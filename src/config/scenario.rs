@@ -24,7 +24,7 @@
 //! outputs = [0.5, 0.5, 0.2]    # ch0, ch1, ch2…; channels not given are 0
 //! ramp_s = 1.0                 # reach them linearly over this time (0: at once)
 //! [[failure]]
-//! kind = "motor"               # "gps_loss", "stuck" (with sensor = "imu"…), "motor"
+//! kind = "motor"               # "gps_loss"; "stuck", "off", "wrong" (with sensor = "imu"…); "motor"
 //! channel = 1
 //! start_s = 30.0               # end_s = … to end it
 //! ```
@@ -64,7 +64,8 @@ pub struct ScenarioFile {
     #[serde(default)]
     pub actuators: Vec<ActuatorStep>,
     /// Injected failures: `[[failure]]` with `kind = "gps_loss" | "stuck" |
-    /// "motor"`, `start_s`, optional `end_s`, and `sensor` or `channel`.
+    /// "off" | "wrong" | "motor"`, `start_s`, optional `end_s`, and `sensor`
+    /// or `channel` (`crate::failures`).
     #[serde(default, rename = "failure")]
     pub failures: Vec<Failure>,
 }

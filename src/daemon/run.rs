@@ -11,7 +11,8 @@
 //!    HIL_ACTUATOR_CONTROLS, checked like PX4's (NaN or out of range:
 //!    refused, counted, held one period, then zero);
 //! 3. the ground-station and API links are polled; every message goes to the
-//!    vehicle services, whose replies and streams go out at once;
+//!    vehicle services, whose replies and streams go out at once; failures
+//!    they accepted (MAV_CMD_INJECT_FAILURE) are applied to the simulator;
 //! 4. the physics steps one period under the controls;
 //!
 //! then the world's clock is paced to the speed factor.
@@ -408,6 +409,12 @@ impl Turn {
                     }
                 }
             }
+        }
+        // Failures a ground station injected are the simulator's: from now
+        // on its sensors and motors fail.
+        let t = sim.time_us as f64 * 1e-6;
+        for injection in services.take_injections() {
+            sim.failures.inject(injection, t);
         }
         services.tick(now, pilot.status(), out);
         // Before the replies go out: a PARAM_VALUE acknowledges a value on

@@ -42,6 +42,17 @@ pub struct GpsSample {
     pub satellites: u8,
 }
 
+/// What is wrong with the receiver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GpsFault {
+    /// No fix: it reports no GPS (fix type 0), no satellites.
+    NoGps,
+    /// Consistently wrong, as PX4's SITL makes it
+    /// (`SimulatorMavlink::handle_message_hil_gps`, `_gps_wrong`): 1° north
+    /// and east, 100 m up, the velocity off by (+5, −8, +2) m/s NED.
+    Wrong,
+}
+
 #[derive(Debug, Clone)]
 pub struct Gps {
     spec: GpsSpec,
@@ -65,14 +76,14 @@ impl Gps {
     }
 
     /// Takes a fix now (`time_us`); it comes out of the receiver after the
-    /// latency ([`Gps::due`]). `lost` models a receiver without a fix.
+    /// latency ([`Gps::due`]), as a `fault` makes it.
     pub fn take_fix(
         &mut self,
         antenna: &PointKinematics,
         frame: &LocalFrame,
         time_us: u64,
         dt: f64,
-        lost: bool,
+        fault: Option<GpsFault>,
         rng: &mut impl Rng,
     ) {
         self.error.advance(dt, rng);
@@ -93,16 +104,22 @@ impl Gps {
             fix_type: 3,
             satellites: self.spec.satellites,
         };
-        let fix = if lost {
-            GpsSample {
+        let fix = match fault {
+            None => fix,
+            Some(GpsFault::NoGps) => GpsSample {
                 fix_type: 0,
                 satellites: 0,
                 eph_m: 99.99,
                 epv_m: 99.99,
                 ..fix
-            }
-        } else {
-            fix
+            },
+            Some(GpsFault::Wrong) => GpsSample {
+                lat_deg: fix.lat_deg + 1.0,
+                lon_deg: fix.lon_deg + 1.0,
+                alt_m: fix.alt_m + 100.0,
+                velocity_ned: fix.velocity_ned + Vector3::new(5.0, -8.0, 2.0),
+                ..fix
+            },
         };
         let ready = time_us + (self.spec.delay_s * 1e6).round() as u64;
         self.pending.push_back((ready, fix));

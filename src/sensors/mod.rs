@@ -5,7 +5,7 @@
 //! Every IMU period (the lockstep step) [`Sensors::sample`] returns a frame
 //! with an IMU sample and, when due at their own rates, magnetometer,
 //! barometer, airspeed and GPS samples. All noise comes from the suite's own
-//! seeded generator; failures are injected by time window.
+//! seeded generator; failures (`crate::failures`) are injected by time window.
 
 pub mod airspeed;
 pub mod baro;
@@ -23,7 +23,7 @@ use crate::physics::kinematics::{self, Accelerations};
 use crate::physics::{Environment, FlightModel, State};
 use crate::random::{self, SeededRng};
 use baro::{Baro, BaroSample};
-use gps::{Gps, GpsSample};
+use gps::{Gps, GpsFault, GpsSample};
 use imu::{Imu, ImuSample};
 use mag::Mag;
 
@@ -171,25 +171,37 @@ impl Sensors {
             )
         });
         // The pitot is read with the magnetometer, as PX4's simulators do.
+        // Blocked (wrong), its pressure ramps down to 30 % over a second
+        // (PX4 `SimulatorMavlink::update_sensors`, `blockage_fraction`).
+        let blockage = failures
+            .wrong_since(SensorKind::Airspeed, t)
+            .map_or(1.0, |since| (1.0 - (t - since)).clamp(0.3, 1.0));
         let airspeed_pa = mag.and(mounts.airspeed.as_ref()).map(|(mount, axis)| {
             let m = at(mount);
-            airspeed::sample(
-                &m,
-                axis,
-                &state.wind,
-                env.air_density(m.position_ned.z),
-                self.airspeed_noise_pa,
-                rng,
-            )
+            blockage
+                * airspeed::sample(
+                    &m,
+                    axis,
+                    &state.wind,
+                    env.air_density(m.position_ned.z),
+                    self.airspeed_noise_pa,
+                    rng,
+                )
         });
         if self.schedules[2].due(time_us) {
-            let lost = failures.gps_lost(t);
+            let fault = if failures.gps_lost(t) {
+                Some(GpsFault::NoGps)
+            } else if failures.wrong_since(SensorKind::Gps, t).is_some() {
+                Some(GpsFault::Wrong)
+            } else {
+                None
+            };
             self.gps.take_fix(
                 &at(&mounts.gps),
                 &self.local,
                 time_us,
                 period(&self.schedules[2]),
-                lost,
+                fault,
                 rng,
             );
         }
@@ -205,8 +217,11 @@ impl Sensors {
         // A stuck sensor repeats its last sample whenever it would give a new one.
         if let Some(last) = &self.last {
             let stuck = |k| failures.stuck(k, t);
-            if stuck(SensorKind::Imu) {
-                frame.imu = last.imu;
+            if stuck(SensorKind::Accel) {
+                frame.imu.accel = last.imu.accel;
+            }
+            if stuck(SensorKind::Gyro) {
+                frame.imu.gyro = last.imu.gyro;
             }
             fn hold<T: Copy>(new: &mut Option<T>, old: Option<T>, stuck: bool) {
                 if stuck && new.is_some() {
@@ -221,6 +236,18 @@ impl Sensors {
                 stuck(SensorKind::Airspeed),
             );
             hold(&mut frame.gps, last.gps, stuck(SensorKind::Gps));
+        }
+        // A sensor switched off gives nothing (the GPS reports it has none,
+        // above).
+        let off = |k| failures.off(k, t);
+        if off(SensorKind::Mag) {
+            frame.mag = None;
+        }
+        if off(SensorKind::Baro) {
+            frame.baro = None;
+        }
+        if off(SensorKind::Airspeed) {
+            frame.airspeed_pa = None;
         }
         // Remember the latest sample of each sensor.
         let old = self.last.take();

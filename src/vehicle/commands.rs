@@ -25,10 +25,11 @@ use super::mission_items::MAX_ALTITUDE_M;
 use super::reach::Reach;
 use super::status_text::StatusQueue;
 use super::telemetry::{Source, Stream, Telemetry, build};
-use super::{Identity, Outgoing, Sender, mission_protocol, modes};
+use super::{Identity, Outgoing, Sender, failure_injection, mission_protocol, modes};
 use crate::autopilot::params::Params;
 use crate::autopilot::plan::MissionStore;
 use crate::autopilot::{Commander, GeoPoint, Outcome, Px4Mode, Request, SpeedKind, VehicleStatus};
+use crate::failures::Injection;
 use crate::link::{UnknownCommand, UnknownCommandAck};
 
 /// How long a repeat of an accepted command is answered from memory.
@@ -205,6 +206,10 @@ pub struct Context<'a> {
     pub store: &'a MissionStore,
     pub telemetry: &'a mut Telemetry,
     pub texts: &'a mut StatusQueue,
+    /// The airframe's motor channels, in PX4's motor order.
+    pub motor_channels: &'a [usize],
+    /// Failures to inject into the simulator (MAV_CMD_INJECT_FAILURE).
+    pub injections: &'a mut Vec<Injection>,
 }
 
 impl Commands {
@@ -554,6 +559,18 @@ impl Commands {
                     }),
                 ));
                 return (MavResult::MAV_RESULT_ACCEPTED, false);
+            }
+            MAV_CMD_INJECT_FAILURE => {
+                return (
+                    failure_injection::command(
+                        ctx.params,
+                        ctx.motor_channels,
+                        [p1, p2, p3],
+                        ctx.texts,
+                        ctx.injections,
+                    ),
+                    false,
+                );
             }
             MAV_CMD_REQUEST_MESSAGE => return (self.request_message(ctx, p1, p2, out), false),
             // The older request MAVSDK alternates with REQUEST_MESSAGE(148).

@@ -9,7 +9,8 @@
 //!   modes as PX4 custom modes and MAVLink standard modes.
 //! - [`telemetry`]: the streams at PX4's default rates per link.
 //! - [`commands`]: the command protocol (COMMAND_LONG, COMMAND_INT,
-//!   SET_MODE), each answered by a COMMAND_ACK.
+//!   SET_MODE), each answered by a COMMAND_ACK; [`failure_injection`]:
+//!   MAV_CMD_INJECT_FAILURE, handed to the simulator.
 //! - [`param_protocol`], [`param_file`]: the parameter protocol, and the
 //!   file the changed values are kept in.
 //! - [`mission_protocol`], [`mission_items`]: the mission protocol for
@@ -26,6 +27,7 @@
 //! exchange is reproducible in a unit test.
 
 pub mod commands;
+pub mod failure_injection;
 pub mod identity;
 pub mod mission_items;
 pub mod mission_protocol;
@@ -48,6 +50,7 @@ use crate::autopilot::params::Params;
 use crate::autopilot::pilot::{Report, Uplink};
 use crate::autopilot::plan::MissionStore;
 use crate::autopilot::{Commander, Outcome, VehicleStatus};
+use crate::failures::Injection;
 use crate::link::{Header, UnknownCommand, UnknownCommandAck};
 use commands::{Commands, Context};
 pub use identity::Identity;
@@ -122,6 +125,11 @@ pub struct Services {
     /// The last refused setpoint's reason and when it was said: a stream
     /// of bad setpoints is reported once a second, not at its own rate.
     setpoint_refusal: Option<(String, Duration)>,
+    /// The airframe's motor channels in PX4's motor order (the motor
+    /// instances of MAV_CMD_INJECT_FAILURE).
+    motor_channels: Vec<usize>,
+    /// Failures accepted and not yet handed to the simulator.
+    injections: Vec<Injection>,
 }
 
 /// How often the same refusal of a streamed setpoint is repeated.
@@ -141,7 +149,21 @@ impl Services {
             gcs_last_heard: None,
             link_clock: None,
             setpoint_refusal: None,
+            motor_channels: Vec::new(),
+            injections: Vec::new(),
         }
+    }
+
+    /// The airframe's motors: their output channels, motor 1 first.
+    pub fn with_motors(mut self, channels: Vec<usize>) -> Self {
+        self.motor_channels = channels;
+        self
+    }
+
+    /// The failures accepted since the last call, for the simulator to
+    /// apply now (the daemon does, `daemon::run`).
+    pub fn take_injections(&mut self) -> std::vec::Drain<'_, Injection> {
+        self.injections.drain(..)
     }
 
     /// Handles one received message; replies are appended to `out`.
@@ -185,6 +207,8 @@ impl Services {
             store: self.missions.store(),
             telemetry: &mut self.telemetry,
             texts: &mut self.texts,
+            motor_channels: &self.motor_channels,
+            injections: &mut self.injections,
         };
         match message {
             MavMessage::HEARTBEAT(m) if m.mavtype == MavType::MAV_TYPE_GCS => {
