@@ -21,7 +21,7 @@
 //! - [`control`]: speed, height and heading loops through the
 //!   thrust-vector [`allocation`], with the gyro [`filter`].
 //! - [`params`]: the parameter table; [`status`]: what the flight
-//!   software reports.
+//!   software reports, with PX4's IMU [`vibration`] metrics.
 
 pub mod allocation;
 pub mod commander;
@@ -43,10 +43,11 @@ pub mod plan;
 pub mod request;
 pub mod status;
 pub mod stick_flight;
+pub mod vibration;
 
 pub use mode::Px4Mode;
 pub use request::{Commander, Outcome, Request, SpeedKind};
 pub use status::{
-    Attitude, Battery, GeoPoint, GlobalPosition, GpsStatus, Health, Home, LandedState,
-    LocalPosition, OrbitStatus, Sensor, VehicleStatus,
+    Attitude, Battery, EstimatorReport, GeoPoint, GlobalPosition, GpsStatus, Health, Home, ImuView,
+    LandedState, LocalPosition, OrbitStatus, Sensor, VehicleStatus,
 };

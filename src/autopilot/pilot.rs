@@ -23,7 +23,7 @@ use super::commander::{
     prearm_failure,
 };
 use super::control::{ControlOutput, Controller, Gains, Navigation, Setpoint, Vertical};
-use super::estimator::{Estimate, Estimator, EstimatorConfig, HeightReference};
+use super::estimator::{Estimate, Estimator, EstimatorConfig, FusionStatus, HeightReference};
 use super::follow_target::FollowTarget;
 use super::guidance::{Context, Event, Guidance, Hold, Return, Task};
 use super::input::{AttitudeTarget, Input, Offboard, Sticks};
@@ -34,9 +34,10 @@ use super::params::Params;
 use super::passthrough::Passthrough;
 use super::plan::MissionStore;
 use super::stick_flight::{self, StickFlight};
+use super::vibration::Vibration;
 use super::{
-    Commander, GeoPoint, GlobalPosition, GpsStatus, Health, Home, LandedState, LocalPosition,
-    OrbitStatus, Outcome, Px4Mode, Request, Sensor, VehicleStatus, fence,
+    Commander, EstimatorReport, GeoPoint, GlobalPosition, GpsStatus, Health, Home, LandedState,
+    LocalPosition, OrbitStatus, Outcome, Px4Mode, Request, Sensor, VehicleStatus, fence,
 };
 use crate::environment::atmosphere::R_AIR;
 use crate::environment::geodesy::{Geodetic, LocalFrame};
@@ -115,6 +116,8 @@ pub struct Pilot {
     /// The sticks were missing when the ship armed: their absence is then
     /// no failsafe until they come (PX4 `_manual_control_lost_at_arming`).
     sticks_missing_at_arming: bool,
+    /// PX4's vibration metrics of the IMU samples received.
+    vibration: Vibration,
 }
 
 /// What flies the ship this period.
@@ -164,12 +167,14 @@ impl Pilot {
             follow: FollowTarget::default(),
             link_now: Duration::ZERO,
             sticks_missing_at_arming: true,
+            vibration: Vibration::default(),
         }
     }
 
     /// A HIL_SENSOR (every 4 ms).
     pub fn sensor(&mut self, m: &HIL_SENSOR_DATA) {
         self.estimator.update_sensor(m);
+        self.view_sensor(m);
         let bits = m.fields_updated.bits();
         if bits & 0x38 == 0x38 && m.zgyro.is_finite() {
             self.last_imu_us = Some(m.time_usec);
@@ -193,6 +198,52 @@ impl Pilot {
             };
             let dp = f64::from(m.diff_pressure) * 100.0;
             self.status.airspeed_mps = (2.0 * dp.max(0.0) / rho).sqrt() as f32;
+        }
+    }
+
+    /// What the ground sees of the sensors (HIGHRES_IMU, VIBRATION): each
+    /// group of a HIL_SENSOR as received, when its bits say it is new.
+    fn view_sensor(&mut self, m: &HIL_SENSOR_DATA) {
+        use HilSensorUpdatedFlags as F;
+        let has = |f: F| m.fields_updated.contains(f);
+        let v = &mut self.status.imu;
+        let t = Some(m.time_usec);
+        let dt = v.accel_us.map_or(1.0 / IMU_HZ, |last| {
+            m.time_usec.saturating_sub(last) as f64 * 1e-6
+        });
+        v.time_us = m.time_usec;
+        if has(F::HIL_SENSOR_UPDATED_XACC | F::HIL_SENSOR_UPDATED_YACC | F::HIL_SENSOR_UPDATED_ZACC)
+        {
+            v.accel = [m.xacc, m.yacc, m.zacc];
+            v.accel_us = t;
+        }
+        if has(F::HIL_SENSOR_UPDATED_XGYRO
+            | F::HIL_SENSOR_UPDATED_YGYRO
+            | F::HIL_SENSOR_UPDATED_ZGYRO)
+        {
+            v.gyro = [m.xgyro, m.ygyro, m.zgyro];
+            v.gyro_us = t;
+        }
+        if has(F::HIL_SENSOR_UPDATED_XMAG | F::HIL_SENSOR_UPDATED_YMAG | F::HIL_SENSOR_UPDATED_ZMAG)
+        {
+            v.mag = [m.xmag, m.ymag, m.zmag];
+            v.mag_us = t;
+        }
+        if has(F::HIL_SENSOR_UPDATED_ABS_PRESSURE) {
+            v.abs_pressure_hpa = m.abs_pressure;
+            v.pressure_alt_m = m.pressure_alt;
+            v.temperature_c = m.temperature;
+            v.baro_us = t;
+        }
+        if has(F::from_bits_truncate(DIFF_PRESSURE_BITS)) {
+            v.diff_pressure_hpa = m.diff_pressure;
+            v.diff_pressure_us = t;
+        }
+        if v.accel_us == t && v.gyro_us == t && dt > 0.0 {
+            let vec = |a: [f32; 3]| Vector3::new(f64::from(a[0]), f64::from(a[1]), f64::from(a[2]));
+            self.vibration.sample(vec(v.gyro), vec(v.accel), dt);
+            let vib = &self.vibration;
+            v.vibration = [vib.coning as f32, vib.gyro as f32, vib.accel as f32];
         }
     }
 
@@ -809,6 +860,7 @@ impl Pilot {
             ahrs: sensor(true, h.attitude_ok && h.position_ok),
             prearm_ok: false,
         };
+        st.estimator = estimator_report(e);
         let (seq, state) = self
             .guidance
             .mission_status(plans.mission(), self.commander.mode == Px4Mode::MISSION);
@@ -836,6 +888,33 @@ impl Pilot {
             }
             _ => None,
         };
+    }
+}
+
+/// ESTIMATOR_STATUS's view of the estimate, as PX4's EKF2 fills
+/// `estimator_status` (`Ekf::get_ekf_soln_status`: the predicted horizontal
+/// position flags are the present ones; the test ratios of the latest
+/// measurement of each aiding source; accuracies 1-σ).
+fn estimator_report(e: &Estimate) -> EstimatorReport {
+    let h = &e.health;
+    let f = &e.fusion;
+    let ratio = |s: &FusionStatus| s.test_ratio as f32;
+    EstimatorReport {
+        attitude: h.attitude_ok,
+        velocity_horiz: h.velocity_ok,
+        velocity_vert: h.velocity_ok,
+        pos_horiz_rel: h.position_ok,
+        pos_horiz_abs: h.position_ok && e.global.is_some(),
+        pos_vert_abs: e.aligned && h.baro_ok,
+        const_pos_mode: e.aligned && !h.velocity_ok,
+        gps_glitch: f.gps_position.test_ratio > 1.0,
+        vel_ratio: ratio(&f.gps_velocity),
+        pos_horiz_ratio: ratio(&f.gps_position),
+        pos_vert_ratio: ratio(&f.baro).max(ratio(&f.gps_height)),
+        mag_ratio: ratio(&f.mag_heading),
+        tas_ratio: ratio(&f.airspeed),
+        pos_horiz_accuracy: e.position_std_m.xy().norm() as f32,
+        pos_vert_accuracy: e.position_std_m.z as f32,
     }
 }
 

@@ -185,6 +185,62 @@ impl Default for Battery {
     }
 }
 
+/// The latest IMU, magnetometer, barometer and pitot values the flight
+/// software received (HIL_SENSOR's fields and units, as PX4's HIGHRES_IMU
+/// reports them), and when each group last came.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ImuView {
+    /// Time of the latest HIL_SENSOR, µs.
+    pub time_us: u64,
+    /// m/s², FRD.
+    pub accel: [f32; 3],
+    /// rad/s.
+    pub gyro: [f32; 3],
+    /// gauss.
+    pub mag: [f32; 3],
+    /// hPa.
+    pub abs_pressure_hpa: f32,
+    pub diff_pressure_hpa: f32,
+    /// m.
+    pub pressure_alt_m: f32,
+    /// °C.
+    pub temperature_c: f32,
+    /// When each group last came, µs.
+    pub accel_us: Option<u64>,
+    pub gyro_us: Option<u64>,
+    pub mag_us: Option<u64>,
+    pub baro_us: Option<u64>,
+    pub diff_pressure_us: Option<u64>,
+    /// PX4's vibration metrics (VIBRATION x, y, z): coning, gyro, accel.
+    pub vibration: [f32; 3],
+}
+
+/// What the estimator reports of itself (ESTIMATOR_STATUS).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EstimatorReport {
+    pub attitude: bool,
+    pub velocity_horiz: bool,
+    pub velocity_vert: bool,
+    /// A local and a global horizontal position.
+    pub pos_horiz_rel: bool,
+    pub pos_horiz_abs: bool,
+    /// A height above mean sea level.
+    pub pos_vert_abs: bool,
+    /// Holding a constant position for want of aiding.
+    pub const_pos_mode: bool,
+    /// The latest GPS fix was rejected by its innovation check.
+    pub gps_glitch: bool,
+    /// Innovation test ratios (above 1: rejected).
+    pub vel_ratio: f32,
+    pub pos_horiz_ratio: f32,
+    pub pos_vert_ratio: f32,
+    pub mag_ratio: f32,
+    pub tas_ratio: f32,
+    /// 1-σ, m.
+    pub pos_horiz_accuracy: f32,
+    pub pos_vert_accuracy: f32,
+}
+
 /// What the services read of the vehicle each tick; the flight code fills it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VehicleStatus {
@@ -211,6 +267,8 @@ pub struct VehicleStatus {
     /// Which of [`Px4Mode::FLOWN`] can be switched to now: bit i for
     /// `FLOWN[i]` (AVAILABLE_MODES' "not user selectable" is its complement).
     pub selectable_modes: u32,
+    pub imu: ImuView,
+    pub estimator: EstimatorReport,
 }
 
 /// An orbit in progress.
@@ -241,6 +299,8 @@ impl Default for VehicleStatus {
             mission_state: MissionState::MISSION_STATE_UNKNOWN,
             orbit: None,
             selectable_modes: 0,
+            imu: ImuView::default(),
+            estimator: EstimatorReport::default(),
         }
     }
 }

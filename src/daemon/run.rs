@@ -372,6 +372,9 @@ impl Turn {
         let out = &mut self.out;
         out.clear();
         services.set_link_clock(started.elapsed());
+        if let Ok(unix) = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
+            services.set_unix_time(unix);
+        }
         let commanded = pilot.update(now, &services.uplink(now), &mut self.reports);
         services.report(&mut self.reports, out);
         let commanded = match &mut self.hil_sockets {

@@ -625,6 +625,8 @@ impl Commands {
                 params: ctx.params,
                 store: ctx.store,
                 modes_seq: ctx.telemetry.modes_seq(),
+                imu_since_us: None,
+                unix_us: ctx.telemetry.unix_us(),
             };
             build(stream, ctx.now, &source)
         } else {

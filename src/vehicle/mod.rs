@@ -7,7 +7,9 @@
 //!
 //! - [`identity`]: HEARTBEAT and AUTOPILOT_VERSION; [`modes`]: the flight
 //!   modes as PX4 custom modes and MAVLink standard modes.
-//! - [`telemetry`]: the streams at PX4's default rates per link.
+//! - [`telemetry`]: the streams at PX4's default rates per link;
+//!   [`sensor_telemetry`]: HIGHRES_IMU, ESTIMATOR_STATUS, VIBRATION,
+//!   SYSTEM_TIME.
 //! - [`commands`]: the command protocol (COMMAND_LONG, COMMAND_INT,
 //!   SET_MODE), each answered by a COMMAND_ACK; [`failure_injection`]:
 //!   MAV_CMD_INJECT_FAILURE, handed to the simulator.
@@ -35,6 +37,7 @@ pub mod modes;
 pub mod param_file;
 pub mod param_protocol;
 pub mod reach;
+pub mod sensor_telemetry;
 pub mod setpoints;
 pub mod status_text;
 pub mod telemetry;
@@ -392,6 +395,11 @@ impl Services {
     /// a flight without peers) it is the simulated time of each call.
     pub fn set_link_clock(&mut self, link_now: Duration) {
         self.link_clock = Some(link_now);
+    }
+
+    /// The Unix time now (the wall clock's; SYSTEM_TIME).
+    pub fn set_unix_time(&mut self, since_epoch: Duration) {
+        self.telemetry.set_unix_time(since_epoch.as_micros() as u64);
     }
 
     /// The link clock at simulated time `now`.

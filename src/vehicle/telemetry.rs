@@ -22,16 +22,16 @@ use std::time::Duration;
 use mavlink::MessageData;
 use mavlink::dialects::common::{
     ALTITUDE_DATA, ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, AVAILABLE_MODES_MONITOR_DATA,
-    BATTERY_STATUS_DATA, CURRENT_MODE_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
-    GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
-    MISSION_CURRENT_DATA, MavBatteryChargeState, MavBatteryFault, MavBatteryFunction,
-    MavBatteryMode, MavBatteryType, MavFrame, MavLandedState, MavMessage, MavResult,
-    MavSysStatusSensor, MavSysStatusSensorExtended, MavVtolState, ORBIT_EXECUTION_STATUS_DATA,
-    SYS_STATUS_DATA, VFR_HUD_DATA,
+    BATTERY_STATUS_DATA, CURRENT_MODE_DATA, ESTIMATOR_STATUS_DATA, EXTENDED_SYS_STATE_DATA,
+    GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, HIGHRES_IMU_DATA,
+    HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, MISSION_CURRENT_DATA, MavBatteryChargeState,
+    MavBatteryFault, MavBatteryFunction, MavBatteryMode, MavBatteryType, MavFrame, MavLandedState,
+    MavMessage, MavResult, MavSysStatusSensor, MavSysStatusSensorExtended, MavVtolState,
+    ORBIT_EXECUTION_STATUS_DATA, SYS_STATUS_DATA, SYSTEM_TIME_DATA, VFR_HUD_DATA, VIBRATION_DATA,
 };
 
 use super::identity::heartbeat;
-use super::{Outgoing, mission_protocol, modes};
+use super::{Outgoing, mission_protocol, modes, sensor_telemetry};
 use crate::autopilot::params::Params;
 use crate::autopilot::plan::MissionStore;
 use crate::autopilot::{Home, LandedState, Px4Mode, VehicleStatus};
@@ -63,10 +63,14 @@ pub enum Stream {
     CurrentMode,
     AvailableModesMonitor,
     OrbitExecutionStatus,
+    HighresImu,
+    EstimatorStatus,
+    Vibration,
+    SystemTime,
 }
 
 impl Stream {
-    pub const ALL: [Stream; 15] = [
+    pub const ALL: [Stream; 19] = [
         Stream::SysStatus,
         Stream::ExtendedSysState,
         Stream::Attitude,
@@ -82,6 +86,10 @@ impl Stream {
         Stream::CurrentMode,
         Stream::AvailableModesMonitor,
         Stream::OrbitExecutionStatus,
+        Stream::HighresImu,
+        Stream::EstimatorStatus,
+        Stream::Vibration,
+        Stream::SystemTime,
     ];
 
     pub fn message_id(self) -> u32 {
@@ -101,6 +109,10 @@ impl Stream {
             Stream::CurrentMode => CURRENT_MODE_DATA::ID,
             Stream::AvailableModesMonitor => AVAILABLE_MODES_MONITOR_DATA::ID,
             Stream::OrbitExecutionStatus => ORBIT_EXECUTION_STATUS_DATA::ID,
+            Stream::HighresImu => HIGHRES_IMU_DATA::ID,
+            Stream::EstimatorStatus => ESTIMATOR_STATUS_DATA::ID,
+            Stream::Vibration => VIBRATION_DATA::ID,
+            Stream::SystemTime => SYSTEM_TIME_DATA::ID,
         }
     }
 
@@ -113,7 +125,8 @@ impl Stream {
     /// a PX4 stream: its mission manager sends it at 1 Hz
     /// (`_slow_rate_limiter`) and whenever it changes, as here. PX4's onboard
     /// GPS_RAW_INT is "unlimited", one per GPS fix: 10 Hz, the simulated
-    /// receiver's rate.
+    /// receiver's rate. 0: off by default (HIGHRES_IMU and SYSTEM_TIME are
+    /// onboard streams only), until SET_MESSAGE_INTERVAL asks for them.
     pub fn default_rate_hz(self, profile: StreamProfile) -> f32 {
         use StreamProfile::*;
         match (self, profile) {
@@ -146,11 +159,21 @@ impl Stream {
             // Only while orbiting.
             (Stream::OrbitExecutionStatus, Normal) => 2.0,
             (Stream::OrbitExecutionStatus, Onboard) => 5.0,
+            (Stream::HighresImu, Normal) => 0.0,
+            (Stream::HighresImu, Onboard) => 50.0,
+            (Stream::EstimatorStatus, Normal) => 0.5,
+            (Stream::EstimatorStatus, Onboard) => 1.0,
+            (Stream::Vibration, Normal) => 0.1,
+            (Stream::Vibration, Onboard) => 0.5,
+            (Stream::SystemTime, Normal) => 0.0,
+            (Stream::SystemTime, Onboard) => 1.0,
         }
     }
 
-    fn default_interval(self, profile: StreamProfile) -> Duration {
-        Duration::from_secs_f32(1.0 / self.default_rate_hz(profile))
+    /// `None`: off by default.
+    fn default_interval(self, profile: StreamProfile) -> Option<Duration> {
+        let rate = self.default_rate_hz(profile);
+        (rate > 0.0).then(|| Duration::from_secs_f32(1.0 / rate))
     }
 }
 const HEARTBEAT_INTERVAL: Duration = Duration::from_secs(1);
@@ -169,18 +192,22 @@ struct LinkStreams {
     mission_sent: Option<(u16, u8, u32)>,
     home_sent: Option<Home>,
     mode_sent: Option<Px4Mode>,
+    /// The sensor time of the last HIGHRES_IMU sent (its `fields_updated`
+    /// flags what came since).
+    imu_sent_us: Option<u64>,
 }
 
 impl LinkStreams {
     fn new(profile: StreamProfile) -> Self {
         LinkStreams {
             profile,
-            interval: Stream::ALL.map(|s| Some(s.default_interval(profile))),
+            interval: Stream::ALL.map(|s| s.default_interval(profile)),
             due: [Duration::ZERO; Stream::ALL.len()],
             heartbeat_due: Duration::ZERO,
             mission_sent: None,
             home_sent: None,
             mode_sent: None,
+            imu_sent_us: None,
         }
     }
 }
@@ -192,6 +219,8 @@ pub struct Telemetry {
     /// `seq`, which counts their changes (0: none yet).
     selectable_modes: Option<u32>,
     modes_seq: u8,
+    /// The Unix time now, µs (0: unknown), for SYSTEM_TIME.
+    unix_us: u64,
 }
 
 impl Telemetry {
@@ -200,7 +229,17 @@ impl Telemetry {
             links: links.iter().map(|&p| LinkStreams::new(p)).collect(),
             selectable_modes: None,
             modes_seq: 0,
+            unix_us: 0,
         }
+    }
+
+    /// The Unix time now, µs (the daemon's wall clock).
+    pub fn set_unix_time(&mut self, unix_us: u64) {
+        self.unix_us = unix_us;
+    }
+
+    pub fn unix_us(&self) -> u64 {
+        self.unix_us
     }
 
     /// AVAILABLE_MODES_MONITOR's seq: how often the selectable modes
@@ -265,6 +304,8 @@ impl Telemetry {
                     params,
                     store,
                     modes_seq,
+                    imu_since_us: streams.imu_sent_us,
+                    unix_us: self.unix_us,
                 };
                 if let Some(message) = build(stream, now, &source) {
                     out.push(Outgoing::to(link, message));
@@ -272,6 +313,7 @@ impl Telemetry {
                         Stream::MissionCurrent => streams.mission_sent = Some(mission),
                         Stream::HomePosition => streams.home_sent = vehicle.home,
                         Stream::CurrentMode => streams.mode_sent = Some(vehicle.mode),
+                        Stream::HighresImu => streams.imu_sent_us = Some(vehicle.imu.time_us),
                         _ => {}
                     }
                 }
@@ -296,7 +338,7 @@ impl Telemetry {
         let i = stream as usize;
         let interval = match interval_us {
             -1.0 => None,
-            0.0 => Some(stream.default_interval(streams.profile)),
+            0.0 => stream.default_interval(streams.profile),
             v if v > 0.0 && v < MAX_INTERVAL_US => Some(Duration::from_micros(v.round() as u64)),
             _ => return MavResult::MAV_RESULT_FAILED,
         };
@@ -350,6 +392,11 @@ pub struct Source<'a> {
     pub store: &'a MissionStore,
     /// AVAILABLE_MODES_MONITOR's seq; 0 until the modes changed.
     pub modes_seq: u8,
+    /// HIGHRES_IMU flags the sensor groups that came after this (µs);
+    /// `None`: every group received.
+    pub imu_since_us: Option<u64>,
+    /// The Unix time, µs (0: unknown).
+    pub unix_us: u64,
 }
 
 pub fn build(stream: Stream, now: Duration, source: &Source) -> Option<MavMessage> {
@@ -358,6 +405,8 @@ pub fn build(stream: Stream, now: Duration, source: &Source) -> Option<MavMessag
         params,
         store,
         modes_seq,
+        imu_since_us,
+        unix_us,
     } = *source;
     let velocity = v
         .global
@@ -519,6 +568,10 @@ pub fn build(stream: Stream, now: Duration, source: &Source) -> Option<MavMessag
                 z: o.centre.alt_msl_m as f32,
             })
         }
+        Stream::HighresImu => return sensor_telemetry::highres_imu(v, imu_since_us),
+        Stream::EstimatorStatus => sensor_telemetry::estimator_status(v),
+        Stream::Vibration => sensor_telemetry::vibration(v),
+        Stream::SystemTime => sensor_telemetry::system_time(unix_us, time_boot_ms(now)),
         Stream::Altitude => {
             let g = v.global?;
             MavMessage::ALTITUDE(ALTITUDE_DATA {
@@ -857,7 +910,7 @@ mod tests {
         }
         assert_eq!(
             h.services.telemetry.interval(0, Stream::Attitude),
-            Some(Stream::Attitude.default_interval(StreamProfile::Normal))
+            Stream::Attitude.default_interval(StreamProfile::Normal)
         );
         assert_eq!(
             h.result(
@@ -1006,6 +1059,8 @@ mod tests {
             params: &Params::default(),
             store: &MissionStore::default(),
             modes_seq: 0,
+            imu_since_us: None,
+            unix_us: 0,
         };
         let Some(MavMessage::GPS_RAW_INT(g)) = build(Stream::GpsRawInt, Duration::ZERO, &source)
         else {
@@ -1079,6 +1134,8 @@ mod tests {
             params: &params,
             store: &store,
             modes_seq: 0,
+            imu_since_us: None,
+            unix_us: 0,
         };
         let msg = |s| build(s, now, &source).unwrap();
         let MavMessage::GLOBAL_POSITION_INT(g) = msg(Stream::GlobalPositionInt) else {

@@ -15,8 +15,8 @@ use super::{Identity, Outgoing, Route, Sender, Services};
 use crate::autopilot::input::Input;
 use crate::autopilot::params::Params;
 use crate::autopilot::{
-    Commander, GeoPoint, GlobalPosition, Health, Home, LandedState, LocalPosition, Outcome,
-    Px4Mode, Request, Sensor, VehicleStatus,
+    Commander, GeoPoint, GlobalPosition, Health, Home, ImuView, LandedState, LocalPosition,
+    Outcome, Px4Mode, Request, Sensor, VehicleStatus,
 };
 
 /// A commander that records what it is asked and gives one answer.
@@ -99,6 +99,12 @@ pub fn flying() -> VehicleStatus {
             gps: Sensor::OK,
             ahrs: Sensor::OK,
             prearm_ok: true,
+        },
+        imu: ImuView {
+            accel: [0.0, 0.0, -9.81],
+            accel_us: Some(0),
+            gyro_us: Some(0),
+            ..ImuView::default()
         },
         ..VehicleStatus::default()
     }
