@@ -38,8 +38,9 @@ def test_estimator_status_vibration_and_system_time(daemons, dirigible, tmp_path
     with v.api() as link:
         link.heard_from()
         before = time.time()
-        st = link.wait("SYSTEM_TIME", timeout=10.0)
-        assert abs(st.time_unix_usec / 1e6 - before) < 5.0 and st.time_boot_ms > 0
+        # The first goes out at boot (time_boot_ms 0); the next a second later.
+        st = link.wait("SYSTEM_TIME", lambda m: m.time_boot_ms > 0, timeout=10.0)
+        assert abs(st.time_unix_usec / 1e6 - before) < 5.0, (st.time_unix_usec, before)
         vib = link.wait("VIBRATION", timeout=10.0)
         print(f"VIBRATION {vib.vibration_x:.3g} {vib.vibration_y:.3g} {vib.vibration_z:.3g}")
         assert min(vib.vibration_x, vib.vibration_y, vib.vibration_z) >= 0.0
