@@ -176,6 +176,7 @@ pub const TABLE: &[Def] = &[
     int("RTL_TYPE", 0, 0.0, 5.0, "", "Return destination: 0 and 3 the closest of home and the rally points, 1 the closest rally point (none: home), 2 and 4 home, 5 the closest rally point (none: land where it is)"),
     float("SENS_DPRES_OFF", 0.0, -1000.0, 1000.0, "Pa", "Differential pressure sensor offset"),
     int("SYS_AUTOSTART", 2507, 0.0, 9_999_999.0, "", "Airframe id; 2507 is PX4's cloudship"),
+    int("SYS_FAILURE_EN", 0, 0.0, 1.0, "", "Failure injection over MAVLink (MAV_CMD_INJECT_FAILURE): 0 refused, 1 taken"),
     int("SYS_HITL", 0, -1.0, 2.0, "", "Hardware in the loop: 0 off (MAVSDK reads it)"),
 ];
 

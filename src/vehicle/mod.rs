@@ -7,9 +7,12 @@
 //!
 //! - [`identity`]: HEARTBEAT and AUTOPILOT_VERSION; [`modes`]: the flight
 //!   modes as PX4 custom modes and MAVLink standard modes.
-//! - [`telemetry`]: the streams at PX4's default rates per link.
+//! - [`telemetry`]: the streams at PX4's default rates per link;
+//!   [`sensor_telemetry`]: HIGHRES_IMU, ESTIMATOR_STATUS, VIBRATION,
+//!   SYSTEM_TIME.
 //! - [`commands`]: the command protocol (COMMAND_LONG, COMMAND_INT,
-//!   SET_MODE), each answered by a COMMAND_ACK.
+//!   SET_MODE), each answered by a COMMAND_ACK; [`failure_injection`]:
+//!   MAV_CMD_INJECT_FAILURE, handed to the simulator.
 //! - [`param_protocol`], [`param_file`]: the parameter protocol, and the
 //!   file the changed values are kept in.
 //! - [`mission_protocol`], [`mission_items`]: the mission protocol for
@@ -26,6 +29,7 @@
 //! exchange is reproducible in a unit test.
 
 pub mod commands;
+pub mod failure_injection;
 pub mod identity;
 pub mod mission_items;
 pub mod mission_protocol;
@@ -33,6 +37,7 @@ pub mod modes;
 pub mod param_file;
 pub mod param_protocol;
 pub mod reach;
+pub mod sensor_telemetry;
 pub mod setpoints;
 pub mod status_text;
 pub mod telemetry;
@@ -48,6 +53,7 @@ use crate::autopilot::params::Params;
 use crate::autopilot::pilot::{Report, Uplink};
 use crate::autopilot::plan::MissionStore;
 use crate::autopilot::{Commander, Outcome, VehicleStatus};
+use crate::failures::Injection;
 use crate::link::{Header, UnknownCommand, UnknownCommandAck};
 use commands::{Commands, Context};
 pub use identity::Identity;
@@ -122,6 +128,11 @@ pub struct Services {
     /// The last refused setpoint's reason and when it was said: a stream
     /// of bad setpoints is reported once a second, not at its own rate.
     setpoint_refusal: Option<(String, Duration)>,
+    /// The airframe's motor channels in PX4's motor order (the motor
+    /// instances of MAV_CMD_INJECT_FAILURE).
+    motor_channels: Vec<usize>,
+    /// Failures accepted and not yet handed to the simulator.
+    injections: Vec<Injection>,
 }
 
 /// How often the same refusal of a streamed setpoint is repeated.
@@ -141,7 +152,21 @@ impl Services {
             gcs_last_heard: None,
             link_clock: None,
             setpoint_refusal: None,
+            motor_channels: Vec::new(),
+            injections: Vec::new(),
         }
+    }
+
+    /// The airframe's motors: their output channels, motor 1 first.
+    pub fn with_motors(mut self, channels: Vec<usize>) -> Self {
+        self.motor_channels = channels;
+        self
+    }
+
+    /// The failures accepted since the last call, for the simulator to
+    /// apply now (the daemon does, `daemon::run`).
+    pub fn take_injections(&mut self) -> std::vec::Drain<'_, Injection> {
+        self.injections.drain(..)
     }
 
     /// Handles one received message; replies are appended to `out`.
@@ -185,6 +210,8 @@ impl Services {
             store: self.missions.store(),
             telemetry: &mut self.telemetry,
             texts: &mut self.texts,
+            motor_channels: &self.motor_channels,
+            injections: &mut self.injections,
         };
         match message {
             MavMessage::HEARTBEAT(m) if m.mavtype == MavType::MAV_TYPE_GCS => {
@@ -368,6 +395,11 @@ impl Services {
     /// a flight without peers) it is the simulated time of each call.
     pub fn set_link_clock(&mut self, link_now: Duration) {
         self.link_clock = Some(link_now);
+    }
+
+    /// The Unix time now (the wall clock's; SYSTEM_TIME).
+    pub fn set_unix_time(&mut self, since_epoch: Duration) {
+        self.telemetry.set_unix_time(since_epoch.as_micros() as u64);
     }
 
     /// The link clock at simulated time `now`.
