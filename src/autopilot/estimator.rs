@@ -768,7 +768,42 @@ impl Estimator {
     /// the stored past (Solà §6.1–6.3).
     fn fuse(&mut self, obs: &Scalar) -> bool {
         let dx = covariance::update(&mut self.p, &obs.h, obs.innovation, obs.variance);
-        self.x.inject(&dx);
+        self.apply(&dx)
+    }
+
+    /// A heading update that corrects the yaw and the gyro bias about the
+    /// yaw axis alone, u = Rᵀ e_D in body axes: the gain's attitude and
+    /// gyro-bias parts are projected onto u and the rest of it is zeroed.
+    /// The row keeps the heading's sensitivity to tilt
+    /// ([`observations::heading`]), so the innovation's variance and the
+    /// yaw's correlation with the tilt come out right, and the covariance
+    /// follows the gain used (Joseph's form). EKF2's heading mode holds the
+    /// tilt the same way, so that a disturbed magnetometer cannot tilt the
+    /// estimate (`fuseMag` with `update_tilt` false zeroes the tilt's
+    /// gains); here what the tilt is corrected through is held too (the
+    /// horizontal gyro bias, the accelerometer bias, velocity, position,
+    /// wind): with only the tilt held, their gains, which are the tilt's
+    /// share of the heading innovation, took the tilt error on the
+    /// simulator from 0.27° to 0.68° RMS about north, and its mean NEES
+    /// about east to 2.1, past its bound (`estimator_flight`).
+    fn fuse_heading(&mut self, obs: &Scalar) -> bool {
+        let s = covariance::innovation_variance(&self.p, &obs.h, obs.variance);
+        let optimal = self.p * obs.h / s;
+        let u = self.x.attitude.inverse() * Vector3::z();
+        let mut k = ErrorVector::zeros();
+        for start in [ATT, GYRO_BIAS] {
+            let along = u * optimal.fixed_rows::<3>(start).dot(&u);
+            k.fixed_rows_mut::<3>(start).copy_from(&along);
+        }
+        let dx =
+            covariance::update_with_gain(&mut self.p, &obs.h, obs.innovation, obs.variance, &k);
+        self.apply(&dx)
+    }
+
+    /// Folds an error estimate into the nominal state and the stored past,
+    /// and resets the attitude error's covariance to the new reference.
+    fn apply(&mut self, dx: &ErrorVector) -> bool {
+        self.x.inject(dx);
         covariance::reset_attitude(&mut self.p, &dx.fixed_rows::<3>(ATT).into_owned());
         self.history.shift(
             &dx.fixed_rows::<3>(POS).into_owned(),
@@ -828,7 +863,7 @@ impl Estimator {
         let now = self.now_us();
         let ratio = self.test_ratio(&obs, self.cfg.heading_gate);
         if self.fusion.mag_heading.record(ratio, now) {
-            self.fuse(&obs);
+            self.fuse_heading(&obs);
             return;
         }
         // Every heading rejected for the timeout: the yaw is wrong, not the

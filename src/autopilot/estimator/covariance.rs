@@ -31,6 +31,26 @@ pub(super) fn update(p: &mut Covariance, h: &ErrorVector, innovation: f64, r: f6
     ph * (innovation / s)
 }
 
+/// The update with a gain `k` other than Kalman's, one that leaves some
+/// directions of the state alone (as EKF2's `fuseMag` zeroes the tilt's
+/// gains when it must not tilt the estimate, `update_tilt` false in
+/// `EKF/aid_sources/magnetometer/mag_fusion.cpp`): returns δx = K y and
+/// leaves Joseph's P = (I − K H) P (I − K H)ᵀ + K r Kᵀ, which holds for any
+/// gain where the short form holds for Kalman's alone (Bar-Shalom, Li &
+/// Kirubarajan 2001, §5.2.3). Expanded, P − K (P Hᵀ)ᵀ − (P Hᵀ) Kᵀ + S K Kᵀ.
+pub(super) fn update_with_gain(
+    p: &mut Covariance,
+    h: &ErrorVector,
+    innovation: f64,
+    r: f64,
+    k: &ErrorVector,
+) -> ErrorVector {
+    let ph = *p * h;
+    let s = h.dot(&ph) + r;
+    *p += k * k.transpose() * s - k * ph.transpose() - ph * k.transpose();
+    k * innovation
+}
+
 /// The covariance after the error has been injected and reset to zero
 /// (Solà §6.3): P ← G P Gᵀ with G = I except G_θθ = I − [½ δθ]×, the
 /// Jacobian of the new local attitude error with respect to the old.
@@ -90,6 +110,38 @@ mod tests {
         assert!((dx - k * 2.0).norm() < 1e-12);
         // The measured combination is now better known.
         assert!(innovation_variance(&p, &h, 0.0) < innovation_variance(&p0, &h, 0.0));
+    }
+
+    #[test]
+    fn an_update_with_a_restricted_gain_is_josephs_and_leaves_those_states_alone() {
+        let p0 = spd();
+        let mut h = ErrorVector::zeros();
+        h[1] = 0.7;
+        h[2] = 1.0;
+        h[9] = 0.2;
+        let r = 0.05;
+        // Kalman's gain: the same as the short form.
+        let (mut p, mut q) = (p0, p0);
+        let kalman = p0 * h / innovation_variance(&p0, &h, r);
+        let dx = update_with_gain(&mut p, &h, 0.4, r, &kalman);
+        let dy = update(&mut q, &h, 0.4, r);
+        assert!((p - q).abs().max() < 1e-12 && (dx - dy).norm() < 1e-12);
+        // States 0 and 1 held: their row of (I − K H) is the identity's.
+        let mut k = kalman;
+        k[0] = 0.0;
+        k[1] = 0.0;
+        let mut p = p0;
+        let dx = update_with_gain(&mut p, &h, 0.4, r, &k);
+        let a = Covariance::identity() - k * h.transpose();
+        let joseph = a * p0 * a.transpose() + k * k.transpose() * r;
+        assert!((p - joseph).abs().max() < 1e-12);
+        assert!(dx[0] == 0.0 && dx[1] == 0.0);
+        assert!((p[(0, 0)] - p0[(0, 0)]).abs() < 1e-15 && (p[(1, 1)] - p0[(1, 1)]).abs() < 1e-15);
+        // Held states cost information: the measured combination is known
+        // less well than after the optimal update, better than before.
+        let after = innovation_variance(&p, &h, 0.0);
+        assert!(after > innovation_variance(&q, &h, 0.0));
+        assert!(after < innovation_variance(&p0, &h, 0.0));
     }
 
     #[test]

@@ -66,12 +66,27 @@ pub(super) fn baro_height(x: &NominalState, origin_alt_m: f64, z_m: f64, varianc
 /// attitude, against the declination of the Earth's field, or `None` where
 /// the field is too steep to give a heading.
 ///
-/// With m_N = R m_b the predicted heading is atan2(m_N,y, m_N,x) and the true
-/// one the declination D; the innovation is D minus the prediction, wrapped.
-/// Only yaw is corrected, as in EKF2's heading fusion, so that a disturbed
-/// magnetometer cannot tilt the estimate: a yaw δψ about NED down is the
-/// local error δθ = Rᵀ e_D δψ, which changes the prediction by δψ, so
-/// H_θ = (Rᵀ e_D)ᵀ = e_Dᵀ R and every tilt direction has zero sensitivity.
+/// With m_N = R m_b the predicted heading is ψ_m = atan2(m_N,y, m_N,x) and
+/// the true one the declination D; the innovation is D minus the
+/// prediction, wrapped. A local attitude error δθ turns the field seen by
+/// δφ = R δθ about NED axes, δm_N = δφ × m_N, and with ∂ψ_m/∂m_N = (−m_y,
+/// m_x, 0)/|m_h|² the row about NED axes is
+///
+///   H_φ = (−tan I cos ψ_m, −tan I sin ψ_m, 1),   tan I = m_N,z / |m_h|,
+///
+/// I the field's inclination (dip), so H_θ = H_φ R. Yaw moves the heading
+/// one for one, and a tilt about the field's horizontal direction by tan I
+/// times itself: about 2 at Zurich's 63.6°. Without that share (a row e_Dᵀ
+/// R, as EKF2's heading fusion `fuseYaw` differentiates its yaw alone) the
+/// filter takes each heading as white noise around the yaw, averages a tilt
+/// error that changes over minutes into the yaw, and is overconfident of it
+/// by a factor of 17 in variance on the simulator. The row is the
+/// horizontal-direction part of EKF2's 3-D field model
+/// (`predict_mag_body` in `EKF/python/ekf_derivation/derivation.py`, fused
+/// by `fuseMag` in `EKF/aid_sources/magnetometer/mag_fusion.cpp`), with the
+/// field's direction from the model rather than estimated. Whether the
+/// heading may also correct tilt is the caller's choice.
+///
 /// The noise variance is that of the field's direction, (σ_m / |m_h|)², plus
 /// `floor_var` for disturbances that white noise does not describe.
 pub(super) fn heading(
@@ -91,8 +106,12 @@ pub(super) fn heading(
         return None;
     }
     let predicted = m_ned.y.atan2(m_ned.x);
+    let tan_dip = m_ned.z / horizontal;
+    let (sin, cos) = predicted.sin_cos();
+    let h_ned = Vector3::new(-tan_dip * cos, -tan_dip * sin, 1.0);
     let mut h = ErrorVector::zeros();
-    h.fixed_rows_mut::<3>(ATT).copy_from(&r.row(2).transpose());
+    h.fixed_rows_mut::<3>(ATT)
+        .copy_from(&(r.transpose() * h_ned));
     Some(Scalar {
         innovation: wrap_pi(declination_rad - predicted),
         h,
@@ -175,7 +194,7 @@ mod tests {
     }
 
     #[test]
-    fn heading_jacobian_is_the_yaw_part_of_the_full_one() {
+    fn heading_jacobian_matches_finite_differences() {
         let x = state();
         let m_ned = Vector3::new(0.21, 0.012, 0.43);
         let m_body = x.attitude.inverse() * m_ned;
@@ -184,21 +203,48 @@ mod tests {
         // The true field's heading is atan2(0.012, 0.21), so with this
         // attitude as truth the innovation is D minus it.
         assert!((obs.innovation - (d - 0.012_f64.atan2(0.21))).abs() < 1e-12);
-        // A yaw rotation about NED down changes the prediction one for one…
-        let yaw_dir = x.attitude.inverse() * Vector3::z();
-        let mut dx = ErrorVector::zeros();
-        dx.fixed_rows_mut::<3>(ATT).copy_from(&yaw_dir);
-        assert!((obs.h.dot(&dx) - 1.0).abs() < 1e-12);
-        // …and matches the finite difference of the full model along it.
         let numeric = numeric_jacobian(&x, |s| {
             d - heading(s, &m_body, d, 1e-6, 0.0).unwrap().innovation
         });
-        assert!((numeric.dot(&dx) - 1.0).abs() < 1e-6);
-        // A tilt about the horizontal axis at right angles to the field
-        // leaves the model's row at zero.
-        let tilt_dir = x.attitude.inverse() * Vector3::z().cross(&m_ned).normalize();
-        dx.fixed_rows_mut::<3>(ATT).copy_from(&tilt_dir);
-        assert!(obs.h.dot(&dx).abs() < 1e-12);
+        assert!((obs.h - numeric).norm() < 1e-6, "{} vs {numeric}", obs.h);
+        // A yaw rotation about NED down changes the prediction one for one.
+        let mut dx = ErrorVector::zeros();
+        dx.fixed_rows_mut::<3>(ATT)
+            .copy_from(&(x.attitude.inverse() * Vector3::z()));
+        assert!((obs.h.dot(&dx) - 1.0).abs() < 1e-12);
+    }
+
+    /// Level at Zurich (dip 63.6°, declination 3°), heading ψ: a roll error
+    /// ε about the body's x axis, δφ = ε (cos ψ, sin ψ, 0), turns the field's
+    /// heading by −tan I cos(ψ − D) ε, a pitch error about y, δφ = ε (−sin
+    /// ψ, cos ψ, 0), by tan I sin(ψ − D) ε: closed forms of H_φ.
+    #[test]
+    fn heading_sensitivity_to_tilt_is_tan_dip_at_the_field_inclination() {
+        let (dip, decl) = (63.6_f64.to_radians(), 3_f64.to_radians());
+        let m_ned =
+            4.8e-5 * Vector3::new(dip.cos() * decl.cos(), dip.cos() * decl.sin(), dip.sin());
+        let mut largest: f64 = 0.0;
+        for k in 0..12 {
+            let psi = f64::from(k) * 30_f64.to_radians() - 2.9;
+            let x = NominalState::at_rest(UnitQuaternion::from_euler_angles(0.0, 0.0, psi));
+            let obs = heading(&x, &(x.attitude.inverse() * m_ned), decl, 1e-12, 0.0).unwrap();
+            assert!(obs.innovation.abs() < 1e-12);
+            let att = obs.h.fixed_rows::<3>(ATT);
+            let (roll, pitch, yaw) = (att[0], att[1], att[2]);
+            assert!(
+                (roll + dip.tan() * (psi - decl).cos()).abs() < 1e-12,
+                "{roll} at {psi}"
+            );
+            assert!(
+                (pitch - dip.tan() * (psi - decl).sin()).abs() < 1e-12,
+                "{pitch} at {psi}"
+            );
+            assert!((yaw - 1.0).abs() < 1e-12);
+            largest = largest.max(roll.hypot(pitch));
+        }
+        // tan 63.6° = 2.01: at every heading the tilt about the field's
+        // horizontal direction moves the heading twice as much as itself.
+        assert!((largest - 2.014).abs() < 1e-3, "{largest}");
     }
 
     #[test]
