@@ -104,9 +104,20 @@ pub struct EstimatorConfig {
     pub gyro_noise: f64,
     /// Accelerometer white noise, m/s²/√Hz.
     pub accel_noise: f64,
-    /// Gyro bias random walk, rad/s²/√Hz.
+    /// Gyro bias random walk, rad/s²/√Hz. The default, 1e-4, is EKF2's
+    /// (EKF2_GYR_B_NOISE, below) and above the simulated gyro's 3.9e-5
+    /// (`ImuSpec::gyro_bias_random_walk`).
     pub gyro_bias_noise: f64,
-    /// Accelerometer bias random walk, m/s³/√Hz.
+    /// Accelerometer bias random walk, m/s³/√Hz. The default is the
+    /// simulated IMU's, 6e-3 (`ImuSpec::accel_bias_random_walk`, the Gazebo
+    /// IMU plugin's). EKF2's EKF2_ACC_B_NOISE, 3e-3 m/s³
+    /// (`src/modules/ekf2/params_accel_bias.yaml`), is not a density: EKF2
+    /// adds (σ dt)² to the bias variance at each prediction of dt =
+    /// EKF2_PREDICT_US = 10 ms (`EKF/covariance.cpp`), a random walk of
+    /// σ√dt = 3e-4 m/s³/√Hz, a twentieth of the simulated IMU's, with which
+    /// tilt and vertical velocity come out overconfident on the simulator
+    /// (mean NEES 3 and 20); EKF2_GYR_B_NOISE, 1e-3 rad/s²
+    /// (`params_gyro_bias.yaml`), is 1e-4 rad/s²/√Hz the same way.
     pub accel_bias_noise: f64,
     /// Magnetometer white noise, T/√Hz (4e-8 T = 4e-4 G).
     pub mag_noise: f64,
@@ -214,7 +225,7 @@ impl Default for EstimatorConfig {
             gyro_noise: 8.73e-4,
             accel_noise: 6.37e-3,
             gyro_bias_noise: 1e-4,
-            accel_bias_noise: 3e-4,
+            accel_bias_noise: 6e-3,
             mag_noise: 4e-8,
             heading_noise_floor_rad: 0.05,
             magnetic_date: Date::from_calendar_date(
