@@ -4,8 +4,9 @@
 //! HIL_GPS), never with ground truth.
 //!
 //! - State (see [`state`]): attitude, velocity and position in NED, gyro and
-//!   accelerometer biases, the horizontal wind and the barometer's offset
-//!   from true height; 18 error-state components.
+//!   accelerometer biases, the horizontal wind, the barometer's offset
+//!   from true height and the GPS receiver's wandering horizontal error; 20
+//!   error-state components.
 //! - Prediction from the IMU at its own rate ([`propagation`]).
 //! - Corrections, each a scalar update gated on its innovation ([`gating`]):
 //!   GPS position and velocity against the state at the instant they
@@ -34,7 +35,7 @@
 //!   (Δt between fixes), half a minute with the defaults: the wander
 //!   reaches the height flown.
 //! - Barometer (the airship's default): each fix is fused with σ²·2τ/Δt
-//!   (τ = `gps_height_correlation_s`). Over times long against τ a
+//!   (τ = `gps_correlation_s`). Over times long against τ a
 //!   Gauss–Markov error of variance σ² averages like white noise of density
 //!   2σ²τ (its spectrum at zero frequency), and a fix every Δt is a sample
 //!   of that. The time constant becomes √(2σ²τ/q), about 17 minutes: the
@@ -54,6 +55,33 @@
 //! of its own would model the correlation exactly, but it could be told
 //! from `b_h` only by the same difference of time scales, at the cost of a
 //! state.
+//!
+//! # Horizontal position
+//!
+//! The receiver's north and east errors wander too (the simulator's: a
+//! Gauss–Markov process of σ 0.5 m and τ 60 s under 0.1 m of white noise,
+//! `sensors::gps`). Fused as independent fixes of σ = eph, as EKF2 fuses
+//! them (each with max(eph, EKF2_GPS_P_NOISE)², EKF2_GPS_P_NOISE 0.5 m,
+//! `EKF/aid_sources/gnss/gps_control.cpp`), ten a second tell the filter its
+//! position to a tenth of eph within seconds while its error is the
+//! receiver's, eph, for minutes: mean NEES 40 on the simulator. Here the
+//! wander is a state, δe (north, east), the same Gauss–Markov process: a fix
+//! reads p + e + w, with w the white part of variance σ_w²
+//! (`gps_white_noise_m`) and e of variance eph² − σ_w² decaying with τ
+//! (`gps_correlation_s`). The fixes' changes from one to the next, good to
+//! σ_w, then hold the position and through it velocity and tilt as tightly
+//! as before, while their common wander is known to be there and taken out
+//! only as far as velocity and the IMU tell it from motion. The height's
+//! treatment (each fix weighted as a sample of the correlated error, σ²·2τ/Δt)
+//! would do for the consistency but not for the flight: with no second
+//! sensor of horizontal position to hold it meanwhile, it throws away what
+//! the fixes say about short-term motion, and tilt and position drift with
+//! the velocity's error (over the first 40 s of the synthetic flight of
+//! `tests/estimator.rs`, attitude 1.13° RMS against 0.92° with the state;
+//! the stick position hold of `tests/flight_modes.rs` drifted 1.93 m
+//! against 1.46 m in 30 s). The fixes are gated on
+//! H P Hᵀ + eph², which counts the wander twice: a looser gate, as for the
+//! height.
 //!
 //! Units are converted at the message boundary ([`messages`]); inside,
 //! everything is SI and NED. Everything is fixed-size, so an update
@@ -81,7 +109,9 @@ use history::History;
 use messages::{GpsSample, ImuSample};
 use observations::Scalar;
 use propagation::{Covariance, ProcessNoise};
-use state::{ACCEL_BIAS, ATT, BARO_BIAS, ErrorVector, GYRO_BIAS, NominalState, POS, VEL, WIND};
+use state::{
+    ACCEL_BIAS, ATT, BARO_BIAS, ErrorVector, GPS_ERROR, GYRO_BIAS, NominalState, POS, VEL, WIND,
+};
 
 /// How recent an accepted measurement must be for its sensor to count as
 /// working, µs: ten GPS periods, fifty baro periods.
@@ -138,12 +168,13 @@ pub struct EstimatorConfig {
     /// The sensor the height follows (EKF2_HGT_REF); see "Height" in the
     /// module's documentation.
     pub height_reference: HeightReference,
-    /// Correlation time of the receiver's height error, s: that of the
+    /// Correlation time of the receiver's position error, s: that of the
     /// simulator's receiver (`GpsSpec::correlation_s`, a first-order
-    /// Gauss–Markov error), the order of the minute over which the
-    /// satellites' geometry, the atmosphere's delays and multipath change.
-    /// Weighs GPS height with the barometer as the reference.
-    pub gps_height_correlation_s: f64,
+    /// Gauss–Markov error on each axis), the order of the minute over which
+    /// the satellites' geometry, the atmosphere's delays and multipath
+    /// change. The horizontal wander state δe decays with it, and it weighs
+    /// GPS height with the barometer as the reference.
+    pub gps_correlation_s: f64,
     /// Differential-pressure white noise per sample, Pa.
     pub diff_pressure_noise_pa: f64,
     /// Wind random walk, m/s²/√Hz (EKF2_WIND_NSD).
@@ -158,6 +189,11 @@ pub struct EstimatorConfig {
     pub gps_delay_s: f64,
     /// Least position noise assumed whatever eph/epv say, m (EKF2_GPS_P_NOISE).
     pub gps_position_noise_min_m: f64,
+    /// The white part of the receiver's horizontal error, m: that of the
+    /// simulator's (`GpsSpec::white_noise_m`). The rest of eph² is taken as
+    /// the wandering error the state δe carries ("Horizontal position" in
+    /// the module's documentation).
+    pub gps_white_noise_m: f64,
     /// GPS velocity noise, m/s (EKF2_GPS_V_NOISE); HIL_GPS has no speed
     /// accuracy field.
     pub gps_velocity_noise_m_s: f64,
@@ -238,13 +274,14 @@ impl Default for EstimatorConfig {
             baro_noise_pa: 10.0,
             baro_bias_noise: 8.7e-3,
             height_reference: HeightReference::Baro,
-            gps_height_correlation_s: 60.0,
+            gps_correlation_s: 60.0,
             diff_pressure_noise_pa: 1.0,
             wind_noise: 0.05,
             min_airspeed_m_s: 2.0,
             wind_reset_timeout_s: 5.0,
             gps_delay_s: 0.01,
             gps_position_noise_min_m: 0.5,
+            gps_white_noise_m: 0.1,
             gps_velocity_noise_m_s: 0.3,
             gps_check_time_s: 5.0,
             gps_max_eph_m: 3.0,
@@ -390,6 +427,15 @@ pub struct Estimate {
     pub counters: Counters,
 }
 
+/// The state a GPS fix is compared with: position and velocity at the
+/// instant it describes, and the receiver's wander now (it changes over a
+/// minute, not over the delay).
+struct Past {
+    position: Vector3<f64>,
+    velocity: Vector3<f64>,
+    gps_error: Vector2<f64>,
+}
+
 #[derive(Debug, Clone, Copy)]
 enum Phase {
     Aligning(Alignment),
@@ -440,6 +486,9 @@ impl Estimator {
             accel_bias: cfg.accel_bias_noise,
             wind: cfg.wind_noise,
             baro_bias: cfg.baro_bias_noise,
+            // Set from eph by every good fix.
+            gps_error_var: 0.0,
+            gps_correlation_s: cfg.gps_correlation_s,
         };
         // Ceilings keep unobserved states from growing without bound: a
         // quarter turn of attitude, the initial bias uncertainties, 30 m/s of
@@ -1044,6 +1093,12 @@ impl Estimator {
         self.x.position += dp;
         self.x.velocity += dv;
         self.history.shift(&dp, &dv);
+        // The fix is p + e + w: the position takes its error e + w, the
+        // wander estimate starts at zero with error −e, so the two are
+        // correlated by −σ_e².
+        let (_, wander_var) = self.gps_error_split(sigma_h);
+        self.x.gps_error = Vector2::zeros();
+        self.noise.gps_error_var = wander_var;
         let mut reset = |i: usize, var: f64| {
             self.p.row_mut(i).fill(0.0);
             self.p.column_mut(i).fill(0.0);
@@ -1052,10 +1107,16 @@ impl Estimator {
         for i in VEL..VEL + 3 {
             reset(i, self.cfg.gps_velocity_noise_m_s.powi(2));
         }
-        reset(POS, sigma_h * sigma_h);
-        reset(POS + 1, sigma_h * sigma_h);
+        for axis in 0..2 {
+            reset(POS + axis, sigma_h * sigma_h);
+            reset(GPS_ERROR + axis, wander_var);
+        }
         if let Some(sigma_v) = sigma_v {
             reset(POS + 2, sigma_v * sigma_v);
+        }
+        for axis in 0..2 {
+            self.p[(POS + axis, GPS_ERROR + axis)] = -wander_var;
+            self.p[(GPS_ERROR + axis, POS + axis)] = -wander_var;
         }
         // The reset stands for an accepted fix.
         self.fusion.gps_position.last_accepted_us = Some(now);
@@ -1089,8 +1150,8 @@ impl Estimator {
         let vel_var = self.cfg.gps_velocity_noise_m_s.powi(2);
         // A group that ends in a numerical fault has restarted the filter,
         // and the rest is skipped.
-        let velocity = |past: &(Vector3<f64>, Vector3<f64>), axis| {
-            observations::velocity(&gps.velocity_ned, &past.1, axis, vel_var)
+        let velocity = |past: &Past, axis| {
+            observations::velocity(&gps.velocity_ned, &past.velocity, axis, vel_var)
         };
         if !self.fuse_gps_group(
             then,
@@ -1102,15 +1163,25 @@ impl Estimator {
         ) {
             return;
         }
-        let horizontal = |past: &(Vector3<f64>, Vector3<f64>), axis| {
-            observations::position(&z_pos, &past.0, axis, sigma_h * sigma_h)
+        // Gated on eph² (S = H P Hᵀ + eph² counts the wander twice, a
+        // looser gate), fused with the white part alone.
+        let (white_var, wander_var) = self.gps_error_split(sigma_h);
+        self.noise.gps_error_var = wander_var;
+        let horizontal = |past: &Past, axis| {
+            observations::gps_horizontal(
+                &z_pos,
+                &past.position,
+                &past.gps_error,
+                axis,
+                sigma_h * sigma_h,
+            )
         };
         if !self.fuse_gps_group(
             then,
             &[0, 1],
             horizontal,
             self.cfg.gps_position_gate,
-            1.0,
+            white_var / (sigma_h * sigma_h),
             |f| &mut f.gps_position,
         ) {
             return;
@@ -1118,8 +1189,8 @@ impl Estimator {
         let Some(variance_factor) = self.gps_height_variance_factor(interval_us) else {
             return;
         };
-        let vertical = |past: &(Vector3<f64>, Vector3<f64>), axis| {
-            observations::position(&z_pos, &past.0, axis, sigma_v * sigma_v)
+        let vertical = |past: &Past, axis| {
+            observations::position(&z_pos, &past.position, axis, sigma_v * sigma_v)
         };
         self.fuse_gps_group(
             then,
@@ -1144,9 +1215,17 @@ impl Estimator {
             HeightReference::Baro if interval_us == 0 => None,
             HeightReference::Baro => {
                 let dt = interval_us as f64 * 1e-6;
-                Some((2.0 * self.cfg.gps_height_correlation_s / dt).max(1.0))
+                Some((2.0 * self.cfg.gps_correlation_s / dt).max(1.0))
             }
         }
+    }
+
+    /// The horizontal accuracy `eph_m` split into the variances of its white
+    /// part and of the wander δe: σ_w = min(`gps_white_noise_m`, eph), and
+    /// eph² − σ_w².
+    fn gps_error_split(&self, eph_m: f64) -> (f64, f64) {
+        let white = self.cfg.gps_white_noise_m.min(eph_m).powi(2);
+        (white, eph_m * eph_m - white)
     }
 
     /// Gates the components `axes` of a GPS measurement together on their
@@ -1158,13 +1237,19 @@ impl Estimator {
         &mut self,
         then_us: u64,
         axes: &[usize],
-        model: impl Fn(&(Vector3<f64>, Vector3<f64>), usize) -> Scalar,
+        model: impl Fn(&Past, usize) -> Scalar,
         gate: f64,
         variance_factor: f64,
         status: impl Fn(&mut Fusion) -> &mut FusionStatus,
     ) -> bool {
-        let past =
-            |h: &History, x: &NominalState| h.at(then_us).unwrap_or((x.position, x.velocity));
+        let past = |h: &History, x: &NominalState| {
+            let (position, velocity) = h.at(then_us).unwrap_or((x.position, x.velocity));
+            Past {
+                position,
+                velocity,
+                gps_error: x.gps_error,
+            }
+        };
         let mut ratio: f64 = 0.0;
         for &axis in axes {
             let obs = model(&past(&self.history, &self.x), axis);
@@ -1325,6 +1410,31 @@ mod tests {
             e.p.fixed_view::<15, 15>(VEL, VEL),
             p0.fixed_view::<15, 15>(VEL, VEL)
         );
+    }
+
+    /// Reset to a fix of accuracy eph, the position takes the fix's whole
+    /// error and the wander starts at zero correlated with it by −σ_e², so
+    /// that what the next fix reads, p + e, is known to the white part
+    /// alone: eph² + σ_e² − 2σ_e² = σ_w².
+    #[test]
+    fn a_reset_to_gps_leaves_the_fixes_reading_known_to_its_white_part() {
+        let mut e = aligned();
+        let eph = 0.51;
+        e.reset_to_gps(&Vector3::zeros(), &Vector3::zeros(), eph, None);
+        let (white, wander) = e.gps_error_split(eph);
+        assert!((white - 0.01).abs() < 1e-15 && (wander - (eph * eph - 0.01)).abs() < 1e-15);
+        for axis in 0..2 {
+            let obs = observations::gps_horizontal(
+                &Vector3::zeros(),
+                &e.x.position,
+                &e.x.gps_error,
+                axis,
+                0.0,
+            );
+            let s = covariance::innovation_variance(&e.p, &obs.h, 0.0);
+            assert!((s - white).abs() < 1e-12, "{s}");
+            assert!((e.p[(POS + axis, POS + axis)] - eph * eph).abs() < 1e-15);
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::state::{ATT, BARO_BIAS, ErrorVector, NominalState, POS, VEL, WIND};
+use super::state::{ATT, BARO_BIAS, ErrorVector, GPS_ERROR, NominalState, POS, VEL, WIND};
 
 /// One scalar measurement, ready for the Kalman update.
 #[derive(Debug, Clone, Copy)]
@@ -30,6 +30,25 @@ pub(super) fn position(
     variance: f64,
 ) -> Scalar {
     direct(POS + axis, z[axis] - predicted[axis], variance)
+}
+
+/// Component `axis` (north or east) of a GPS position fix, which reads the
+/// antenna's position plus the receiver's wander `gps_error` (the state δe)
+/// plus white noise: H has 1 on both.
+pub(super) fn gps_horizontal(
+    z: &Vector3<f64>,
+    predicted: &Vector3<f64>,
+    gps_error: &Vector2<f64>,
+    axis: usize,
+    variance: f64,
+) -> Scalar {
+    let mut h = unit(POS + axis, 1.0);
+    h[GPS_ERROR + axis] = 1.0;
+    Scalar {
+        innovation: z[axis] - (predicted[axis] + gps_error[axis]),
+        h,
+        variance,
+    }
 }
 
 /// Component `axis` of a NED velocity measurement.
@@ -257,6 +276,18 @@ mod tests {
         assert_eq!((b.h[POS + 2], b.h[BARO_BIAS]), (-1.0, 1.0));
         let p = position(&Vector3::new(1.0, 2.0, 3.0), &Vector3::zeros(), 1, 1.0);
         assert_eq!((p.innovation, p.h[POS + 1]), (2.0, 1.0));
+        let g = gps_horizontal(
+            &Vector3::new(1.0, 2.0, 3.0),
+            &Vector3::new(0.5, 1.0, 0.0),
+            &Vector2::new(0.2, -0.3),
+            1,
+            1.0,
+        );
+        assert!((g.innovation - 1.3).abs() < 1e-12);
+        assert_eq!(
+            (g.h[POS + 1], g.h[GPS_ERROR + 1], g.h.sum()),
+            (1.0, 1.0, 2.0)
+        );
         let v = velocity(&Vector3::new(1.0, 2.0, 3.0), &x.velocity, 2, 1.0);
         assert!((v.innovation - 3.4).abs() < 1e-12 && v.h[VEL + 2] == 1.0);
     }

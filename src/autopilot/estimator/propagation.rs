@@ -14,7 +14,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use super::messages::ImuSample;
 use super::state::{
-    ACCEL_BIAS, ATT, BARO_BIAS, ErrorVector, GYRO_BIAS, N, NominalState, POS, VEL, WIND,
+    ACCEL_BIAS, ATT, BARO_BIAS, ErrorVector, GPS_ERROR, GYRO_BIAS, N, NominalState, POS, VEL, WIND,
 };
 
 pub(super) type Covariance = SMatrix<f64, N, N>;
@@ -34,6 +34,11 @@ pub(super) struct ProcessNoise {
     pub wind: f64,
     /// Barometric offset random walk, m/s/√Hz.
     pub baro_bias: f64,
+    /// The receiver's horizontal error, a first-order Gauss–Markov process
+    /// (the simulator's, `sensors::gps`): its stationary variance, m², and
+    /// correlation time, s.
+    pub gps_error_var: f64,
+    pub gps_correlation_s: f64,
 }
 
 /// Advances the nominal state and the error covariance from `prev` to `now`
@@ -56,10 +61,18 @@ pub(super) fn propagate(
     // Error-state transition, taken about the state at the start of the
     // interval (Solà §5.4.3).
     let f_mean = 0.5 * (f_prev + f_now);
+    // e ← a e over dt, a = exp(−dt/τ); the driving noise keeps its variance
+    // at σ², adding σ²(1 − a²) per step (the exact discretisation).
+    let gps_decay = if noise.gps_correlation_s > 0.0 {
+        (-dt / noise.gps_correlation_s).exp()
+    } else {
+        0.0
+    };
     let blocks = Transition {
         theta_theta: nalgebra::Rotation3::new(-rate * dt).into_inner(),
         v_theta: -r0 * f_mean.cross_matrix() * dt,
         v_accel_bias: -r0 * dt,
+        gps_decay,
         dt,
     };
 
@@ -70,6 +83,7 @@ pub(super) fn propagate(
     let v0 = x.velocity;
     x.velocity += accel_ned * dt;
     x.position += 0.5 * (v0 + x.velocity) * dt;
+    x.gps_error *= gps_decay;
 
     *p = blocks.apply(p);
     // Process noise (Solà §5.4.3): white noise integrates to a variance of
@@ -86,6 +100,9 @@ pub(super) fn propagate(
     set(ACCEL_BIAS, 3, noise.accel_bias);
     set(WIND, 2, noise.wind);
     set(BARO_BIAS, 1, noise.baro_bias);
+    for i in GPS_ERROR..GPS_ERROR + 2 {
+        q[i] = noise.gps_error_var * (1.0 - gps_decay * gps_decay);
+    }
     for i in 0..N {
         p[(i, i)] += q[i];
     }
@@ -97,6 +114,7 @@ pub(super) fn propagate(
 /// δθ ← Exp(−ω dt) δθ − δb_g dt
 /// δv ← δv − R [f]× dt δθ − R dt δb_a
 /// δp ← δp + δv dt
+/// δe ← a δe
 /// ```
 ///
 /// F P Fᵀ is formed block by block, in O(N²) instead of two dense O(N³)
@@ -105,6 +123,7 @@ struct Transition {
     theta_theta: Matrix3<f64>,
     v_theta: Matrix3<f64>,
     v_accel_bias: Matrix3<f64>,
+    gps_decay: f64,
     dt: f64,
 }
 
@@ -119,6 +138,7 @@ impl Transition {
         b.fixed_rows_mut::<3>(ATT).copy_from(&theta);
         b.fixed_rows_mut::<3>(VEL).copy_from(&vel);
         b.fixed_rows_mut::<3>(POS).copy_from(&pos);
+        b.fixed_rows_mut::<2>(GPS_ERROR).scale_mut(self.gps_decay);
 
         // Columns: C = B Fᵀ.
         let mut c = b;
@@ -131,6 +151,8 @@ impl Transition {
         c.fixed_columns_mut::<3>(ATT).copy_from(&theta);
         c.fixed_columns_mut::<3>(VEL).copy_from(&vel);
         c.fixed_columns_mut::<3>(POS).copy_from(&pos);
+        c.fixed_columns_mut::<2>(GPS_ERROR)
+            .scale_mut(self.gps_decay);
         c
     }
 }
@@ -138,7 +160,7 @@ impl Transition {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::UnitQuaternion;
+    use nalgebra::{UnitQuaternion, Vector2};
 
     fn noise() -> ProcessNoise {
         ProcessNoise {
@@ -148,6 +170,8 @@ mod tests {
             accel_bias: 1e-3,
             wind: 0.05,
             baro_bias: 1e-3,
+            gps_error_var: 0.25,
+            gps_correlation_s: 60.0,
         }
     }
 
@@ -161,6 +185,9 @@ mod tests {
             .copy_from(&t.v_accel_bias);
         f.fixed_view_mut::<3, 3>(POS, VEL)
             .copy_from(&(Matrix3::identity() * t.dt));
+        for i in GPS_ERROR..GPS_ERROR + 2 {
+            f[(i, i)] = t.gps_decay;
+        }
         f
     }
 
@@ -170,6 +197,7 @@ mod tests {
             theta_theta: nalgebra::Rotation3::new(Vector3::new(0.01, -0.02, 0.03)).into_inner(),
             v_theta: Matrix3::new(0.1, -0.2, 0.3, 0.0, 0.5, -0.1, 0.2, 0.0, 0.4),
             v_accel_bias: Matrix3::new(-0.9, 0.1, 0.0, 0.2, -0.8, 0.1, 0.0, 0.3, -1.0) * 0.004,
+            gps_decay: 0.97,
             dt: 0.004,
         };
         let a = Covariance::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 * 0.1);
@@ -177,6 +205,35 @@ mod tests {
         let f = dense(&t);
         let dense = f * p * f.transpose();
         assert!((t.apply(&p) - dense).abs().max() < 1e-12);
+    }
+
+    /// The receiver's wander is a stationary Gauss–Markov process: left to
+    /// itself its variance stays σ² whatever the step, while its estimate
+    /// and its correlation with the rest decay as exp(−t/τ).
+    #[test]
+    fn the_gps_wander_keeps_its_variance_and_forgets_at_its_correlation_time() {
+        let n = noise();
+        let mut x = NominalState::at_rest(UnitQuaternion::identity());
+        x.gps_error = Vector2::new(1.0, -0.5);
+        let mut p = Covariance::identity() * 1e-6;
+        for i in GPS_ERROR..GPS_ERROR + 2 {
+            p[(i, i)] = n.gps_error_var;
+        }
+        p[(POS, GPS_ERROR)] = -0.2;
+        p[(GPS_ERROR, POS)] = -0.2;
+        let still = |i: u64| ImuSample {
+            time_us: i * 4_000,
+            gyro: Vector3::zeros(),
+            accel: Vector3::new(0.0, 0.0, -9.81),
+        };
+        // 30 s at 250 Hz.
+        for i in 1..=7_500 {
+            propagate(&mut x, &mut p, &still(i - 1), &still(i), 0.004, 9.81, &n);
+        }
+        let decay = (-30.0 / n.gps_correlation_s).exp();
+        assert!((p[(GPS_ERROR, GPS_ERROR)] - n.gps_error_var).abs() < 1e-12);
+        assert!((x.gps_error - Vector2::new(1.0, -0.5) * decay).norm() < 1e-12);
+        assert!((p[(POS, GPS_ERROR)] + 0.2 * decay).abs() < 1e-9);
     }
 
     #[test]

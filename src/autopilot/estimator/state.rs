@@ -3,7 +3,7 @@
 //! estimates a small error δx around the nominal x and folds it back in
 //! after every correction.
 //!
-//! Error state, 18 components:
+//! Error state, 20 components:
 //!
 //! | index | symbol | meaning |
 //! | --- | --- | --- |
@@ -14,6 +14,7 @@
 //! | 12–14 | δb_a | accelerometer bias, body, m/s² |
 //! | 15–16 | δw | horizontal wind, north and east, m/s |
 //! | 17 | δb_h | barometric height offset, m |
+//! | 18–19 | δe | the GPS receiver's slow position error, north and east, m |
 
 use nalgebra::{SVector, UnitQuaternion, Vector2, Vector3};
 
@@ -24,8 +25,9 @@ pub(super) const GYRO_BIAS: usize = 9;
 pub(super) const ACCEL_BIAS: usize = 12;
 pub(super) const WIND: usize = 15;
 pub(super) const BARO_BIAS: usize = 17;
+pub(super) const GPS_ERROR: usize = 18;
 /// Size of the error state.
-pub(super) const N: usize = 18;
+pub(super) const N: usize = 20;
 
 pub(super) type ErrorVector = SVector<f64, N>;
 
@@ -41,6 +43,9 @@ pub(super) struct NominalState {
     pub wind: Vector2<f64>,
     /// Barometric height minus true height above mean sea level, m.
     pub baro_bias: f64,
+    /// The receiver's wandering horizontal error: a fix reads the antenna's
+    /// position plus this plus white noise.
+    pub gps_error: Vector2<f64>,
 }
 
 impl NominalState {
@@ -54,6 +59,7 @@ impl NominalState {
             accel_bias: Vector3::zeros(),
             wind: Vector2::zeros(),
             baro_bias: 0.0,
+            gps_error: Vector2::zeros(),
         }
     }
 
@@ -69,6 +75,7 @@ impl NominalState {
         self.accel_bias += dx.fixed_rows::<3>(ACCEL_BIAS);
         self.wind += dx.fixed_rows::<2>(WIND);
         self.baro_bias += dx[BARO_BIAS];
+        self.gps_error += dx.fixed_rows::<2>(GPS_ERROR);
     }
 
     pub fn is_finite(&self) -> bool {
@@ -79,6 +86,7 @@ impl NominalState {
             && self.accel_bias.iter().all(|c| c.is_finite())
             && self.wind.iter().all(|c| c.is_finite())
             && self.baro_bias.is_finite()
+            && self.gps_error.iter().all(|c| c.is_finite())
     }
 }
 
@@ -97,6 +105,7 @@ mod tests {
         dx[POS + 2] = -2.0;
         dx[WIND + 1] = 3.0;
         dx[BARO_BIAS] = 0.5;
+        dx[GPS_ERROR] = -0.3;
         x.inject(&dx);
         let east = Vector3::new(0.0, 1.0, 0.0);
         let expected = UnitQuaternion::from_scaled_axis(east * 0.1) * yaw90;
@@ -104,6 +113,7 @@ mod tests {
         assert_eq!(x.position.z, -2.0);
         assert_eq!(x.wind, Vector2::new(0.0, 3.0));
         assert_eq!(x.baro_bias, 0.5);
+        assert_eq!(x.gps_error, Vector2::new(-0.3, 0.0));
         assert!(x.is_finite());
     }
 }
