@@ -202,7 +202,9 @@ fn noise3(rng: &mut SeededRng, sigma: f64) -> Vector3<f64> {
     Vector3::new(normal(rng), normal(rng), normal(rng)) * sigma
 }
 
-const GPS_WHITE_M: [f64; 3] = [1.0, 1.0, 1.5];
+/// The simulator's receiver (`GpsSpec`): white noise of 0.1 m on a
+/// Gauss–Markov wander of 0.5 m (horizontal) and 0.8 m (vertical) over 60 s.
+const GPS_WHITE_M: [f64; 3] = [0.1, 0.1, 0.1];
 const GPS_WALK_M: [f64; 3] = [0.5, 0.5, 0.8];
 const GPS_WALK_TAU_S: f64 = 60.0;
 const GPS_VEL_NOISE_M_S: f64 = 0.1;
