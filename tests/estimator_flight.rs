@@ -76,15 +76,17 @@ fn cloudship() -> ReducedModel {
         .0
 }
 
-/// The estimator configured for the simulated sensors: the defaults, with
-/// the accelerometer-bias random walk the simulator's IMU is specified with
-/// (`ImuSpec::accel_bias_random_walk`, PX4's Gazebo default 6e-3 m/s³/√Hz;
-/// the default configuration has 3e-4) and the field model's date the
+/// The estimator configured for the simulated sensors: the defaults (which
+/// are the simulator's default sensors'), with the accelerometer-bias random
+/// walk, the receiver's white noise and its correlation time the model
+/// file specifies (`ImuSpec`, `GpsSpec`) and the field model's date the
 /// simulator's.
 fn configured_for(reduced: &ReducedModel) -> EstimatorConfig {
-    let spec = &reduced.airframe.sensors.as_ref().expect("sensors").spec.imu;
+    let spec = &reduced.airframe.sensors.as_ref().expect("sensors").spec;
     EstimatorConfig {
-        accel_bias_noise: spec.accel_bias_random_walk,
+        accel_bias_noise: spec.imu.accel_bias_random_walk,
+        gps_white_noise_m: spec.gps.white_noise_m,
+        gps_correlation_s: spec.gps.correlation_s,
         magnetic_date: dirigible::environment::magnetic::date_from_decimal_year(YEAR)
             .expect("a date"),
         ..EstimatorConfig::default()
@@ -363,8 +365,8 @@ const CONSISTENT: [usize; 6] = [0, 1, 3, 4, 5, 8];
 /// height within their own covariance (NEES), every source's innovations
 /// within theirs (NIS), no measurement rejected by PX4's innovation test, no
 /// reset, healthy throughout. Measured, 250 Hz / 500 Hz: mean NEES tilt
-/// 0.78, 0.68 / 1.08, 0.75; velocity N, E, D 1.22, 1.10, 0.40 / 1.16,
-/// 1.13, 0.48; height 1.42 / 3.73 (its error is mostly the first fix's
+/// 0.81, 0.70 / 1.25, 0.72; velocity N, E, D 1.21, 1.10, 0.41 / 1.23,
+/// 1.28, 0.48; height 1.42 / 3.73 (its error is mostly the first fix's
 /// height error, one draw per flight, hence ν = 2 at 500 Hz); mean NIS at
 /// most 0.66 (GPS height), no rejection among 7 796 GPS fixes, 39 800
 /// barometer, 79 600 heading and 41 285 airspeed samples (250 Hz). Catches
@@ -378,24 +380,21 @@ fn estimator_on_the_simulator_is_consistent_in_tilt_velocity_and_height() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Known defects (not fixed here: `src/autopilot` is another engineer's;
-/// see VALIDATION.md). Configured for its sensors as above, yaw and
-/// horizontal position are overconfident: mean NEES 17.5 in yaw (RMS 0.67°
-/// against a reported σ of 0.15°) — the heading is fused with zero
-/// sensitivity to tilt (`observations::heading`, as EKF2's heading fusion),
-/// but at Zurich's 63.6° dip a tilt error moves the measured heading by up
-/// to tan 63.6° ≈ 2 times itself, and that share is neither in the
-/// measurement's variance nor in the yaw's; and 39.7 and 21.1 in north and
-/// east position (RMS 0.64 and 0.52 m against 0.12 m) — GPS position is fused at
-/// 10 Hz as independent fixes of σ = eph, while the receiver's error is a
-/// Gauss–Markov process with a 60 s correlation time (the estimator already
-/// treats the height that way, not the horizontal position). With the
-/// default configuration tilt, yaw and vertical velocity are overconfident
-/// too (mean NEES 3.0, 3.3, 16.1, 19.6): its accelerometer-bias random walk,
-/// 3e-4 m/s³/√Hz, is a twentieth of the simulated IMU's. `cargo test
-/// --release --test estimator_flight -- --ignored` shows them.
+/// Consistency in every state, yaw and horizontal position included, both
+/// configured for the sensors as above and with the default configuration
+/// (two seeds at 250 Hz each). Measured, configured / default: mean NEES
+/// yaw 0.72 / 1.69 (RMS 0.52°), position N, E 1.63, 0.90 / 1.63, 0.90 (RMS
+/// 0.54 and 0.43 m), tilt 0.80, 0.60 / 0.81, 0.60, vertical velocity 0.43
+/// / 0.43. Catches what it caught before these were fixed: a heading fused
+/// with no sensitivity to tilt, which at Zurich's 63.6° dip averages a
+/// tilt error of up to tan 63.6° ≈ 2 times itself into a yaw it is sure of
+/// (yaw NEES 17.5, RMS 0.67° against σ 0.15°); GPS fixes fused as
+/// independent while the receiver's error wanders over 60 s (position N, E
+/// 39.7, 21.1, RMS 0.64 and 0.52 m against σ 0.12 m); and an
+/// accelerometer-bias random walk of 3e-4 m/s³/√Hz, a twentieth of the
+/// simulated IMU's, in the defaults (tilt 3.0, 3.3, yaw 16.1, vertical
+/// velocity 19.6). Run time: about 5 s.
 #[test]
-#[ignore = "known estimator defects: yaw and horizontal position overconfident; default accel-bias noise too small"]
 fn estimator_is_consistent_in_every_state_with_its_default_configuration() {
     let all: Vec<usize> = (0..9).collect();
     let mut failures = consistency(&[1, 2], 250.0, &configured_for, &all);
