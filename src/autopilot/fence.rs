@@ -64,7 +64,9 @@ pub fn check(
         let item = &items[i];
         use MavCmd::*;
         match item.command {
-            MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION => {
+            MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+                if item.params[0] > 0.0 =>
+            {
                 let r = f64::from(item.params[0]);
                 let inside = r.is_finite() && (p - local(item)).norm() <= r;
                 let inclusion = item.command == MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION;
@@ -170,5 +172,37 @@ mod tests {
             Some(Breach::Vertical)
         );
         assert_eq!(check(&at(1e4, -1e3), &home, 0.0, 0.0, &empty, &frame), None);
+    }
+
+    #[test]
+    fn circles_of_no_radius_and_return_points_fence_nothing() {
+        let frame = LocalFrame::new(Geodetic::from_degrees(47.0, 8.0, 400.0));
+        let item = |command, radius: f32| crate::autopilot::plan::MissionItem {
+            command,
+            frame: crate::autopilot::plan::ItemFrame::Global,
+            autocontinue: true,
+            params: [radius, 0.0, 0.0, 0.0],
+            x: 470_000_000,
+            y: 80_000_000,
+            z: 0.0,
+        };
+        let fence = |items| Plan {
+            items,
+            current: 0,
+            id: 1,
+        };
+        let far = Vector3::new(50.0, 0.0, -10.0);
+        let home = Vector3::zeros();
+        let ignored = fence(vec![
+            item(MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 0.0),
+            item(MavCmd::MAV_CMD_NAV_FENCE_RETURN_POINT, 0.0),
+        ]);
+        assert_eq!(check(&far, &home, 0.0, 0.0, &ignored, &frame), None);
+        // A real inclusion circle of 20 m about home: 50 m out is a breach.
+        let circle = fence(vec![item(MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 20.0)]);
+        assert_eq!(
+            check(&far, &home, 0.0, 0.0, &circle, &frame),
+            Some(Breach::Zone)
+        );
     }
 }

@@ -116,6 +116,10 @@ fn class(plan: PlanType, command: MavCmd) -> Option<Class> {
             | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
         )
         | (PlanType::Rally, MAV_CMD_NAV_RALLY_POINT) => Some(Class::Positional),
+        // Stored, one per fence, and not flown to: PX4 keeps it too and a
+        // breach's GF_ACTION 3 returns home (MAVProxy's fence files begin
+        // with one).
+        (PlanType::Fence, MAV_CMD_NAV_FENCE_RETURN_POINT) => Some(Class::Positional),
         _ => None,
     }
 }
@@ -411,12 +415,18 @@ pub fn validate(plan: PlanType, count: u16, item: &Incoming) -> Result<MissionIt
                 what(format!("a polygon of {} vertices in {count} items", p[0])),
             )?;
         }
+        // A radius of 0 is accepted and ignored (see [`empty_circles`]):
+        // MAVSDK's geofence plugin sends one whenever its caller has no
+        // circle, and refusing it would refuse the polygons with it.
         MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
-            if !positive(p[0]) =>
+            if !non_negative(p[0]) =>
         {
             reject(
                 MAV_MISSION_INVALID_PARAM1,
-                what(format!("circle radius {} is not positive", p[0])),
+                what(format!(
+                    "circle radius {} is negative or not a number",
+                    p[0]
+                )),
             )?;
         }
         _ => {}
@@ -430,6 +440,27 @@ pub fn validate(plan: PlanType, count: u16, item: &Incoming) -> Result<MissionIt
         y,
         z: item.z,
     })
+}
+
+/// The fence circles of no radius in `items`, by sequence number: accepted,
+/// stored (so that a download returns what was uploaded) and ignored by the
+/// fence, with a STATUSTEXT saying so.
+pub fn empty_circles(plan: PlanType, items: &[MissionItem]) -> Vec<u16> {
+    use MavCmd::*;
+    if plan != PlanType::Fence {
+        return Vec::new();
+    }
+    items
+        .iter()
+        .enumerate()
+        .filter(|(_, item)| {
+            matches!(
+                item.command,
+                MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+            ) && item.params[0] == 0.0
+        })
+        .map(|(seq, _)| seq as u16)
+        .collect()
 }
 
 /// A refusal's words: the item, its command, what is wrong.
@@ -477,6 +508,22 @@ pub fn check_plan(plan: PlanType, items: &[MissionItem]) -> Result<(), Rejection
     use MavCmd::*;
     if plan != PlanType::Fence {
         return Ok(());
+    }
+    // MAVLink: "There can only be one fence return point."
+    if let Some(second) = items
+        .iter()
+        .enumerate()
+        .filter(|(_, item)| item.command == MAV_CMD_NAV_FENCE_RETURN_POINT)
+        .nth(1)
+    {
+        return Err(Rejection {
+            result: MavMissionResult::MAV_MISSION_INVALID,
+            reason: described(
+                second.0 as u16,
+                MAV_CMD_NAV_FENCE_RETURN_POINT,
+                "a second fence return point",
+            ),
+        });
     }
     let mut i = 0;
     while let Some(first) = items.get(i) {

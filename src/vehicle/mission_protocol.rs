@@ -50,7 +50,8 @@ use mavlink::dialects::common::{
 };
 
 use super::mission_items::{
-    Incoming, check_plan, check_reach, float_frame, int_frame, mission_type, plan_type, validate,
+    Incoming, check_plan, check_reach, empty_circles, float_frame, int_frame, mission_type,
+    plan_type, validate,
 };
 use super::reach::Reach;
 use super::status_text::push_status;
@@ -458,6 +459,15 @@ impl MissionServer {
                 if let Err(rejection) = check_plan(plan, &items) {
                     refuse(out, partner, plan, rejection.result, &rejection.reason);
                     return;
+                }
+                // To every link, as PX4's log messages go.
+                for seq in empty_circles(plan, &items) {
+                    push_status(
+                        out,
+                        Route::All,
+                        MavSeverity::MAV_SEVERITY_INFO,
+                        &format!("Fence item {seq}: a circle of no radius, ignored"),
+                    );
                 }
                 let id = self.store.set(plan, items, current);
                 self.completed = Some(Completed {
@@ -1303,19 +1313,48 @@ mod tests {
         );
         assert!(got.iter().all(|i| i.mission_type == MAV_MISSION_TYPE_FENCE));
 
-        // A polygon needs three vertices, a circle a radius.
+        // A polygon needs three vertices, a circle a radius that is a
+        // number and not negative; a circle of no radius is kept, ignored.
         let mut bad = fence.clone();
         bad[1].param1 = 2.0;
         assert_eq!(
             h.upload(GCS, MAV_MISSION_TYPE_FENCE, &bad).mavtype,
             MAV_MISSION_INVALID_PARAM1
         );
-        bad = fence.clone();
-        bad[3].param1 = 0.0;
+        for radius in [-1.0, f32::NAN] {
+            bad = fence.clone();
+            bad[3].param1 = radius;
+            assert_eq!(
+                h.upload(GCS, MAV_MISSION_TYPE_FENCE, &bad).mavtype,
+                MAV_MISSION_INVALID_PARAM1
+            );
+        }
+        let mut empty = fence.clone();
+        empty[3].param1 = 0.0;
         assert_eq!(
-            h.upload(GCS, MAV_MISSION_TYPE_FENCE, &bad).mavtype,
-            MAV_MISSION_INVALID_PARAM1
+            h.upload(GCS, MAV_MISSION_TYPE_FENCE, &empty).mavtype,
+            MAV_MISSION_ACCEPTED
         );
+        assert_eq!(h.server.store().fence().items.len(), 4);
+        // A fence return point is kept; a second one is refused.
+        let mut returning = fence.clone();
+        returning[3].command = MAV_CMD_NAV_FENCE_RETURN_POINT;
+        returning[3].param1 = 0.0;
+        assert_eq!(
+            h.upload(GCS, MAV_MISSION_TYPE_FENCE, &returning[..])
+                .mavtype,
+            MAV_MISSION_ACCEPTED
+        );
+        let mut two = returning.clone();
+        two.push(MISSION_ITEM_INT_DATA {
+            seq: 4,
+            ..returning[3].clone()
+        });
+        assert_eq!(
+            h.upload(GCS, MAV_MISSION_TYPE_FENCE, &two).mavtype,
+            MAV_MISSION_INVALID
+        );
+        h.upload(GCS, MAV_MISSION_TYPE_FENCE, &fence);
         // A polygon that declares 3 vertices and sends 1 (then a circle),
         // or whose vertices disagree on their count, or more vertices than
         // the plan has items.
