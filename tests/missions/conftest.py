@@ -13,7 +13,7 @@ sys.path.insert(0, str(ROOT / "missions"))
 sys.path.insert(0, str(ROOT / "tests" / "python"))
 
 import fly_plan  # noqa: E402
-from dirigible_daemon import cache_dir, daemons, dirigible, pytest_configure  # noqa: E402,F401
+from dirigible_daemon import cache_dir, daemons, dirigible, pytest_configure, pytest_unconfigure  # noqa: E402,F401
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mission_flight import HOME, GcsListener, read_truth  # noqa: E402
 from vehicle import api_address  # noqa: E402

@@ -9,4 +9,5 @@ from dirigible_daemon import (  # noqa: F401 (fixtures and hooks are found by na
     dirigible,
     free_port,
     pytest_configure,
+    pytest_unconfigure,
 )
