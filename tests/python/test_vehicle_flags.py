@@ -1,9 +1,11 @@
 """Every bit of the bitflags fields a ground station decodes, read by
 pymavlink from `dirigible run` and matched against what the vehicle is: a
 healthy airship on the ground, disarmed then armed, in Hold (HEARTBEAT,
-SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, GPS_RAW_INT), and the build's
-commit in AUTOPILOT_VERSION."""
+SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, GPS_RAW_INT, ESTIMATOR_STATUS),
+the build's commit in AUTOPILOT_VERSION, and SYS_STATUS once a barometer
+failure is injected (its health bit alone clears)."""
 
+import struct
 import subprocess
 import time
 
@@ -81,6 +83,18 @@ def test_each_flag_matches_the_vehicle(daemons, dirigible, tmp_path):
         # The simulated world's geoid is its ellipsoid: no separation.
         assert g.alt_ellipsoid == g.alt and abs(g.alt / 1000.0 - 488.0) < 5.0
 
+        # A settled estimate on the ground with GPS: attitude, velocity and
+        # position in every sense but above ground (no terrain estimate);
+        # no constant-position mode, no glitch, no accelerometer error.
+        es = vehicle_message(link, "ESTIMATOR_STATUS")
+        settled_estimate = {"ESTIMATOR_ATTITUDE", "ESTIMATOR_VELOCITY_HORIZ", "ESTIMATOR_VELOCITY_VERT",
+                            "ESTIMATOR_POS_HORIZ_REL", "ESTIMATOR_POS_HORIZ_ABS", "ESTIMATOR_POS_VERT_ABS",
+                            "ESTIMATOR_PRED_POS_HORIZ_REL", "ESTIMATOR_PRED_POS_HORIZ_ABS"}
+        print(f"ESTIMATOR_STATUS flags {es.flags:#x}, ratios vel {es.vel_ratio:.2f} pos {es.pos_horiz_ratio:.2f} "
+              f"vert {es.pos_vert_ratio:.2f} mag {es.mag_ratio:.2f}")
+        for name, on in flags("ESTIMATOR_STATUS_FLAGS", es.flags).items():
+            assert on == (name in settled_estimate), f"ESTIMATOR_STATUS {name}: {on}"
+
         e = vehicle_message(link, "EXTENDED_SYS_STATE")
         assert (e.vtol_state, e.landed_state) == (mavlink.MAV_VTOL_STATE_UNDEFINED,
                                                   mavlink.MAV_LANDED_STATE_ON_GROUND)
@@ -102,6 +116,30 @@ def test_each_flag_matches_the_vehicle(daemons, dirigible, tmp_path):
 
         link.command_long(v, mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         av = vehicle_message(link, "AUTOPILOT_VERSION")
+
+        # The barometer off (SYS_FAILURE_EN first, as PX4): still present
+        # and enabled, no longer healthy; every other bit as before.
+        enable = struct.unpack("<f", struct.pack("<i", 1))[0]
+        link.send(mavlink.MAVLink_param_set_message(v.system_id, 1, b"SYS_FAILURE_EN", enable,
+                                                    mavlink.MAV_PARAM_TYPE_INT32))
+        link.wait("PARAM_VALUE", lambda m: m.param_id == "SYS_FAILURE_EN")
+        ack = link.command(v, mavlink.MAV_CMD_INJECT_FAILURE, mavlink.FAILURE_UNIT_SENSOR_BARO,
+                           mavlink.FAILURE_TYPE_OFF, 0)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        before = s
+        deadline = time.monotonic() + 10.0
+        while True:
+            s = vehicle_message(link, "SYS_STATUS")
+            health = flags("MAV_SYS_STATUS_SENSOR", s.onboard_control_sensors_health)
+            if not health["MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE"] or time.monotonic() > deadline:
+                break
+        print(f"barometer off: SYS_STATUS health {s.onboard_control_sensors_health:#x}")
+        assert not health["MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE"]
+        for field in ("present", "enabled"):
+            assert getattr(s, f"onboard_control_sensors_{field}") == getattr(before, f"onboard_control_sensors_{field}")
+        old_health = flags("MAV_SYS_STATUS_SENSOR", before.onboard_control_sensors_health)
+        changed = {n for n in health if health[n] != old_health[n]}
+        assert changed <= {"MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE", "MAV_SYS_STATUS_PREARM_CHECK"}, changed
     # PX4's layout: the hash's first 10 hex digits in bytes 7..3, the
     # vendor version (none) in 2..0.
     custom = bytes(av.flight_custom_version)
