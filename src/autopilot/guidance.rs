@@ -729,13 +729,19 @@ fn step_item(
             };
             let next = m.next_position(ctx.plan, m.current);
             let stops = hold_s > 0.0 || next.is_none();
-            let mut radius = ctx.acceptance(item);
+            // No closer than half a hull, the circle a ship swings through
+            // as it turns (`Context::hull_length`).
+            let radius = ctx.acceptance(item).max(0.5 * ctx.hull_length);
+            let mut speed = cruise;
             if !stops && let Some(n) = next.and_then(|n| ctx.plan.items.get(n)) {
-                // Begin the turn onto the next leg where a turn joins it:
-                // R tan(Δχ/2), R = V/r, at most half the leg. The rate r is
-                // the lesser of AS_YAWR_MAX and the peak of a turn through
-                // Δχ at the planned yaw acceleration α, √(α Δχ): a big ship
-                // turns wide and must start early.
+                // A corner is turned within the acceptance radius, as PX4's
+                // multicopter trajectory slows for it (`FlightTaskAuto`,
+                // `_getMaxXYSpeed`: the speed at the waypoint from which the
+                // turn fits the acceptance radius): the turn onto the next
+                // leg starts R tan(Δχ/2) before the corner, R = V/r, so the
+                // ship arrives no faster than r · radius / tan(Δχ/2). The
+                // rate r is the lesser of AS_YAWR_MAX and the peak of a
+                // turn through Δχ at the planned yaw acceleration α, √(α Δχ).
                 let after = ctx.item_position(n);
                 let leg_in = (target - Vector3::new(from.x, from.y, target.z)).xy();
                 let leg_out = (after - target).xy();
@@ -744,9 +750,13 @@ fn step_item(
                     let rate = ctx
                         .yaw_rate_max
                         .min((ctx.yaw_accel.max(0.0) * turn.abs()).sqrt());
-                    let r = cruise / rate.max(1e-3);
-                    let anticipation = (r * (0.5 * turn.abs()).tan()).min(0.5 * leg_in.norm());
-                    radius = radius.max(anticipation.min(0.5 * leg_out.norm()));
+                    let half = (0.5 * turn.abs()).tan();
+                    if half > 1e-6 {
+                        let corner = (rate * radius / half).max(0.1);
+                        let to_corner = (target.xy() - here.xy()).norm();
+                        speed =
+                            speed.min((corner * corner + 2.0 * ctx.brake_accel * to_corner).sqrt());
+                    }
                 }
             }
             // In 3-D, as PX4's `MissionBlock::is_mission_item_reached_or_completed`:
@@ -764,7 +774,7 @@ fn step_item(
                 }
                 return Some(hold_at(ctx, &target, yaw_of(item)));
             }
-            Some(fly_to(ctx, from, &target, cruise, stops, yaw_of(item)))
+            Some(fly_to(ctx, from, &target, speed, stops, yaw_of(item)))
         }
         MAV_CMD_NAV_LOITER_UNLIM | MAV_CMD_NAV_LOITER_TIME => {
             let target = ctx.item_position(item);

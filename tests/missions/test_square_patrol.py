@@ -66,6 +66,21 @@ def test_square_patrol_cloudship(mission_run, mavsdk_fly, plans, fly_plan_module
     assert seqs[: len(EXPECTED_REACHED)] == EXPECTED_REACHED
     assert mission_state_complete(run.gcs)
 
+    # Each corner reported reached within NAV_ACC_RAD (5 m) + 1 m of it, by
+    # the position the vehicle itself reported then (GLOBAL_POSITION_INT):
+    # the turn is flown inside the acceptance radius, not begun early. The
+    # truth's distance adds the estimate's error (printed).
+    geo = Geodesy(*HOME[:2])
+    reported = [(t, geo.ne(m.lat * 1e-7, m.lon * 1e-7)) for t, m in run.gcs.of("GLOBAL_POSITION_INT")]
+    for t, seq in reached[1:len(EXPECTED_REACHED)]:
+        corner = CORNERS[(seq - 1) % len(CORNERS)]
+        _, (n, e) = min(reported, key=lambda r: abs(r[0] - t))
+        own = np.hypot(n - corner[0], e - corner[1])
+        d = np.hypot(interp(truth, "n_m", t) - corner[0], interp(truth, "e_m", t) - corner[1])
+        print(f"item {seq} reached at {t:.1f} s, {own:.2f} m from its corner by the vehicle's position, "
+              f"{float(d):.2f} m in truth")
+        assert own <= 5.0 + 1.0
+
     # Ground track from the top of the climb to the end of the second lap,
     # against every leg flown: the approach from the takeoff point to the
     # first corner, and the square's sides.
