@@ -14,6 +14,7 @@ use dirigible::autopilot::{Commander, GeoPoint, Outcome, Request};
 use dirigible::battery::Battery;
 use dirigible::config::{self, Scenario, Source};
 use dirigible::daemon::run::{self, HilTransport, RunOptions, Vehicle};
+use dirigible::daemon::vehicle_link::VehicleLink;
 use dirigible::daemon::{Recorder, Speed};
 use dirigible::failures::Failures;
 use dirigible::link::{UdpConfig, UdpLink};
@@ -76,8 +77,8 @@ fn vehicle(
     // Links on free ports: nobody listens, which is the daemon's usual
     // state before a ground station connects.
     let loopback = SocketAddr::from(([127, 0, 0, 1], 0));
-    let links: Vec<UdpLink> = (0..2)
-        .map(|_| UdpLink::bind(UdpConfig::new(loopback)).expect("bind"))
+    let links: Vec<VehicleLink> = (0..2)
+        .map(|_| VehicleLink::Udp(UdpLink::bind(UdpConfig::new(loopback)).expect("bind")))
         .collect();
     let recorder = Recorder::new(None, Some(&truth_path(dir, instance)), &sim.flight.model)
         .expect("truth file");

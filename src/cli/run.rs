@@ -12,6 +12,7 @@ use crate::autopilot::GeoPoint;
 use crate::autopilot::pilot::Pilot;
 use crate::config::LoadedModel;
 use crate::daemon::run::{self, HilTransport, Remotes, RunOptions, Vehicle};
+use crate::daemon::vehicle_link::VehicleLink;
 use crate::daemon::{self, Recorder};
 use crate::link::Loss;
 use crate::link::udp::{GCS_REMOTE_PORT, api_remote_port};
@@ -46,6 +47,12 @@ pub struct RunCmdArgs {
     /// partner address); --gcs-address and --api-address override it.
     #[arg(long)]
     pub partner: Option<IpAddr>,
+    /// Also serve ground stations over TCP, listening on HOST:PORT
+    /// (QGroundControl's TCP link, `mavproxy.py --master tcp:HOST:PORT`;
+    /// 127.0.0.1:5760 is the port those tools default to). With --count,
+    /// instance N + i's is PORT + i.
+    #[arg(long)]
+    pub gcs_tcp: Option<SocketAddr>,
     /// Drop this fraction of the datagrams on the GCS and API links, each
     /// direction, seeded by --seed (for tests of the protocols under loss).
     #[arg(long, hide = true)]
@@ -123,19 +130,21 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
             start.x + 0.0,
             start.y + 0.0
         );
-        let ends = |link: &crate::link::UdpLink| {
-            let local = link
-                .local_addr()
-                .map_or_else(|e| format!("({e})"), |a| a.to_string());
-            let remote = link
-                .remote()
-                .map_or_else(|| "(first peer)".to_string(), |a| a.to_string());
-            (local, remote, link.remote().map_or(0, |a| a.port()))
+        let ends = |link: &VehicleLink| {
+            let (local, remote) = link.ends();
+            let local = local.map_or_else(|e| format!("({e})"), |a| a.to_string());
+            let port = remote.map_or(0, |a| a.port());
+            let remote = remote.map_or_else(|| "(first peer)".to_string(), |a| a.to_string());
+            (local, remote, port)
         };
         let (local, remote, _) = ends(&v.links[run::GCS_LINK]);
         eprintln!("  ground station (QGroundControl, MAVProxy): udp {local} -> {remote}");
         let (local, remote, port) = ends(&v.links[run::API_LINK]);
         eprintln!("  API (MAVSDK): udp {local} -> {remote}; connect with udpin://0.0.0.0:{port}");
+        if let Some(tcp) = v.links.get(run::TCP_GCS_LINK) {
+            let (local, _, _) = ends(tcp);
+            eprintln!("  ground stations over TCP: tcp {local}; connect with tcp:{local}");
+        }
         eprintln!("  parameters: {}", v.params_path.display());
     }
     eprintln!("  Ctrl-C stops");
@@ -149,8 +158,12 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
         } else {
             String::new()
         };
+        let tcp = report
+            .links
+            .get(run::TCP_GCS_LINK)
+            .map_or_else(String::new, |s| format!("; GCS TCP: {s}"));
         eprintln!(
-            "dirigible run: {who}stopped at {:.3} s; GCS link: {}; API link: {}; actuator controls refused {}",
+            "dirigible run: {who}stopped at {:.3} s; GCS link: {}; API link: {}; actuator controls refused {}{tcp}",
             v.sim.time_us as f64 * 1e-6,
             report.links[run::GCS_LINK],
             report.links[run::API_LINK],
@@ -168,21 +181,29 @@ fn remotes(args: &RunCmdArgs, instance: u8) -> Result<Remotes, Failure> {
     let offset = instance - args.run.instance;
     let partner = |port: u16| args.partner.map(|ip| SocketAddr::new(ip, port));
     let api = match args.api_address {
-        Some(a) => {
-            let port = a.port().checked_add(u16::from(offset)).ok_or_else(|| {
-                Failure::Input(format!(
-                    "--api-address {a} with --count {}: the ports run past 65535",
-                    args.run.count
-                ))
-            })?;
-            Some(SocketAddr::new(a.ip(), port))
-        }
+        Some(a) => Some(shifted(a, offset, "--api-address", args.run.count)?),
         None => partner(api_remote_port(instance)),
     };
+    let gcs_tcp = args
+        .gcs_tcp
+        .map(|a| shifted(a, offset, "--gcs-tcp", args.run.count))
+        .transpose()?;
     Ok(Remotes {
         gcs: args.gcs_address.or(partner(GCS_REMOTE_PORT)),
         api,
+        gcs_tcp,
     })
+}
+
+/// A named address for the `offset`-th airship of a formation: its port
+/// plus the offset.
+fn shifted(a: SocketAddr, offset: u8, flag: &str, count: u8) -> Result<SocketAddr, Failure> {
+    let port = a.port().checked_add(u16::from(offset)).ok_or_else(|| {
+        Failure::Input(format!(
+            "{flag} {a} with --count {count}: the ports run past 65535"
+        ))
+    })?;
+    Ok(SocketAddr::new(a.ip(), port))
 }
 
 /// Instance `instance` of the run: its parameters, identity, links,
@@ -226,12 +247,13 @@ fn vehicle(
         .iter()
         .map(|t| t.channel)
         .collect();
-    let services = Services::new(
-        identity,
-        &[StreamProfile::Normal, StreamProfile::Onboard],
-        params,
-    )
-    .with_motors(motors);
+    // The TCP server streams as the GCS link does (PX4's normal profile).
+    let profiles = [
+        StreamProfile::Normal,
+        StreamProfile::Onboard,
+        StreamProfile::Normal,
+    ];
+    let services = Services::new(identity, &profiles[..links.len()], params).with_motors(motors);
     let home = sim.local.home();
     let pilot = Pilot::new(
         &sim.flight.model.reduced.airframe,

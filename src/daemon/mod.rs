@@ -4,6 +4,7 @@
 
 pub mod run;
 pub mod sim;
+pub mod vehicle_link;
 
 use std::fs::File;
 use std::io::{BufWriter, Write};

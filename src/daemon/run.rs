@@ -27,11 +27,12 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::{HIL_ACTUATOR_CONTROLS_DATA, MavMessage};
 
+use super::vehicle_link::VehicleLink;
 use super::{Pacer, Recorder, Speed, world_clock};
 use crate::autopilot::params::Params;
 use crate::autopilot::pilot::{Pilot, Report};
 use crate::link::hil::{self, ControlsGuard, Latest};
-use crate::link::{Body, Encoder, Frame, LinkStats, Loss, UdpConfig, UdpLink};
+use crate::link::{Body, Encoder, Frame, LinkStats, Loss, TcpClients, UdpConfig, UdpLink};
 use crate::simulator::Simulator;
 use crate::vehicle::status_text::push_status;
 use crate::vehicle::{Outgoing, Route, Sender, Services, param_file};
@@ -61,8 +62,9 @@ pub struct Vehicle {
     pub sim: Simulator,
     pub pilot: Pilot,
     pub services: Services,
-    /// The GCS and API links, in [`GCS_LINK`], [`API_LINK`] order.
-    pub links: Vec<UdpLink>,
+    /// The GCS and API links, in [`GCS_LINK`], [`API_LINK`] order, then
+    /// the ground stations' TCP server if there is one ([`TCP_GCS_LINK`]).
+    pub links: Vec<VehicleLink>,
     pub recorder: Recorder,
     pub instance: u8,
     /// The autopilot's MAVLink system id (PX4 instance N: N + 1).
@@ -75,6 +77,9 @@ pub struct Vehicle {
 /// The vehicle's links, in the order of their stream profiles.
 pub const GCS_LINK: usize = 0;
 pub const API_LINK: usize = 1;
+/// The TCP server for ground stations (`--gcs-tcp`), when asked for: the
+/// GCS link's streams (PX4's normal profile).
+pub const TCP_GCS_LINK: usize = 2;
 
 /// Changed parameters are written before the PARAM_VALUE that acknowledges
 /// them goes out, but at most once per this spacing: a change that comes
@@ -217,16 +222,42 @@ fn deliver(message: &MavMessage, pilot: &mut Pilot) {
 }
 
 /// Where a vehicle's links send (PX4's `mavlink start -t PARTNER -o PORT`);
-/// `None`: PX4 SITL's defaults for the instance, on loopback.
+/// `None`: PX4 SITL's defaults for the instance, on loopback. `gcs_tcp`:
+/// where the ground stations' TCP server listens, if there is one.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Remotes {
     pub gcs: Option<SocketAddr>,
     pub api: Option<SocketAddr>,
+    pub gcs_tcp: Option<SocketAddr>,
 }
 
 /// The GCS link and the API link of instance N, in [`GCS_LINK`], [`API_LINK`]
-/// order. A port that is taken is an error that names it and the way out.
+/// order, then the TCP server if asked for. A port that is taken is an error
+/// that names it and the way out.
 pub fn vehicle_links(
+    instance: u8,
+    loss: Option<Loss>,
+    system_id: u8,
+    remotes: Remotes,
+) -> Result<Vec<VehicleLink>, String> {
+    let mut links = udp_links(instance, loss, system_id, remotes)?
+        .into_iter()
+        .map(VehicleLink::Udp)
+        .collect::<Vec<_>>();
+    if let Some(addr) = remotes.gcs_tcp {
+        let server = TcpClients::bind(addr, system_id, 1).map_err(|e| {
+            bind_error(
+                &format!("tcp {addr}, the ground stations' TCP server of instance {instance}"),
+                instance,
+                &e,
+            )
+        })?;
+        links.push(VehicleLink::Tcp(server));
+    }
+    Ok(links)
+}
+
+fn udp_links(
     instance: u8,
     loss: Option<Loss>,
     system_id: u8,
@@ -252,16 +283,26 @@ pub fn vehicle_links(
         });
         let bind = config.bind;
         UdpLink::bind(config).map_err(|e| {
-            if e.kind() == std::io::ErrorKind::AddrInUse {
-                format!(
-                    "udp {bind}, the {name} link of instance {instance}, is in use (another `dirigible run` or PX4 SITL instance {instance}?): pass --instance N for the ports of another instance"
-                )
-            } else {
-                format!("cannot open the {name} link on udp {bind}: {e}")
-            }
+            bind_error(
+                &format!("udp {bind}, the {name} link of instance {instance}"),
+                instance,
+                &e,
+            )
         })
     })
     .collect()
+}
+
+/// A port that could not be bound: taken (named, with the way out) or
+/// another error.
+fn bind_error(what: &str, instance: u8, e: &std::io::Error) -> String {
+    if e.kind() == std::io::ErrorKind::AddrInUse {
+        format!(
+            "{what}, is in use (another `dirigible run` or PX4 SITL instance {instance}?): pass --instance N for the ports of another instance"
+        )
+    } else {
+        format!("cannot open {what}: {e}")
+    }
 }
 
 /// Counters printed at exit, per vehicle.
@@ -473,13 +514,13 @@ impl Turn {
             .finish()
             .map_err(|e| format!("cannot finish a log: {e}"))?;
         Ok(RunReport {
-            links: v.links.iter().map(|l| *l.stats()).collect(),
+            links: v.links.iter().map(VehicleLink::stats).collect(),
             controls_refused: self.guard.refused,
         })
     }
 }
 
-fn send(links: &mut [UdpLink], out: &[Outgoing], recorder: &mut Recorder) {
+fn send(links: &mut [VehicleLink], out: &[Outgoing], recorder: &mut Recorder) {
     for o in out {
         match o.route {
             Route::Link(i) => {

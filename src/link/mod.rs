@@ -10,6 +10,8 @@
 //!   to every peer that has spoken recently.
 //! - [`tcp`] is the simulator side of PX4's `simulator_mavlink` link: a
 //!   server that PX4 connects to, one connection at a time.
+//! - [`tcp_clients`] serves ground stations that prefer TCP: every client
+//!   at once, each getting every frame.
 //! - [`unknown_command`] reads and answers commands whose id the dialect
 //!   does not define, which rust-mavlink cannot represent.
 //! - [`stats`] holds the counters each link keeps.
@@ -26,6 +28,7 @@ pub mod frame;
 pub mod hil;
 pub mod stats;
 pub mod tcp;
+pub mod tcp_clients;
 pub mod tlog;
 pub mod udp;
 pub mod unknown_command;
@@ -74,6 +77,7 @@ pub use mavlink::MavlinkVersion;
 pub use mavlink::dialects::common::MavMessage;
 pub use stats::{DecodeStats, LinkStats, Reject};
 pub use tcp::TcpServer;
+pub use tcp_clients::TcpClients;
 pub use tlog::{TlogReader, TlogWriter};
 pub use udp::{Loss, Peer, UdpConfig, UdpLink};
 pub use unknown_command::{UnknownCommand, UnknownCommandAck};

@@ -100,6 +100,17 @@ impl DecodeStats {
         self.rejected.iter().sum()
     }
 
+    /// Adds `other`'s counts to these (a link of several connections, each
+    /// with its own decoder).
+    pub fn add(&mut self, other: &DecodeStats) {
+        self.frames += other.frames;
+        self.frame_bytes += other.frame_bytes;
+        self.discarded_bytes += other.discarded_bytes;
+        for (mine, theirs) in self.rejected.iter_mut().zip(other.rejected) {
+            *mine += theirs;
+        }
+    }
+
     pub(crate) fn count_rejected(&mut self, reason: Reject) {
         if let Some(count) = self.rejected.get_mut(reason as usize) {
             *count += 1;

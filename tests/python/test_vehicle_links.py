@@ -56,3 +56,40 @@ def test_a_second_vehicle_on_the_same_ports_is_told_which_port_and_what_to_do(da
     assert second.returncode == 1
     assert "udp 127.0.0.1:18570, the ground-station link of instance 0, is in use" in second.stderr
     assert "pass --instance N" in second.stderr
+
+
+def test_ground_stations_over_tcp_are_served_beside_the_udp_links(daemons, dirigible, tmp_path):
+    """`--gcs-tcp`: two TCP clients at once (as QGroundControl's TCP link
+    and `mavproxy.py --master tcp:`) each get the heartbeat and their own
+    answers, while the UDP links go on."""
+    from pymavlink import mavutil
+
+    from dirigible_daemon import free_port
+
+    port = free_port()
+    v = start(daemons, dirigible, tmp_path, 58, "--gcs-tcp", f"127.0.0.1:{port}")
+    banner = "".join(v.daemon.lines)
+    assert f"ground stations over TCP: tcp 127.0.0.1:{port}" in banner
+    clients = [mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=250 + i, source_component=190,
+                                          dialect="common") for i in range(2)]
+    try:
+        for c in clients:
+            beat = c.recv_match(type="HEARTBEAT", blocking=True, timeout=10,
+                                condition=f"HEARTBEAT.get_srcSystem() == {v.system_id}")
+            assert beat is not None and beat.autopilot == mavlink.MAV_AUTOPILOT_PX4
+        for c in clients:
+            c.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            c.mav.param_request_read_send(v.system_id, 1, b"MIS_TAKEOFF_ALT", -1)
+        for c in clients:
+            value = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+            assert value is not None and value.param_id == "MIS_TAKEOFF_ALT"
+            print(f"TCP client {c.mav.srcSystem}: MIS_TAKEOFF_ALT = {value.param_value}")
+        with v.api() as api:
+            api.wait("HEARTBEAT", lambda m: m.get_srcSystem() == v.system_id, timeout=10)
+    finally:
+        for c in clients:
+            c.close()
+    err = v.daemon.stop()
+    stopped = [line for line in err.splitlines() if "stopped at" in line][-1]
+    print(stopped)
+    assert v.daemon.returncode == 0
