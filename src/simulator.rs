@@ -120,7 +120,8 @@ impl Simulator {
     }
 
     /// Advances one sensor period under `controls`: no thrust without
-    /// SAFETY_ARMED, none from failed motors.
+    /// SAFETY_ARMED (or a motor test, whose outputs are zero but the
+    /// tested motor's), none from failed motors.
     pub fn advance(&mut self, controls: &Controls) -> Result<(), StepError> {
         let t = self.time_us as f64 * 1e-6;
         let mut inputs = Inputs {
@@ -128,7 +129,10 @@ impl Simulator {
         };
         let flat = self.battery.as_ref().is_some_and(Battery::is_empty);
         for thruster in &self.flight.model.reduced.airframe.thrusters {
-            if !controls.armed || flat || self.failures.motor_failed(thruster.channel, t) {
+            if !(controls.armed || controls.motor_test)
+                || flat
+                || self.failures.motor_failed(thruster.channel, t)
+            {
                 inputs.outputs[thruster.channel] = 0.0;
             }
         }

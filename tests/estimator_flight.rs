@@ -209,6 +209,7 @@ fn fly(seed: u64, imu_hz: f64, cfg: EstimatorConfig) -> Record {
         sim.advance(&Controls {
             outputs,
             armed: true,
+            motor_test: false,
             lockstep: true,
         })
         .expect("the flight steps");

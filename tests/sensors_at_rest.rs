@@ -58,6 +58,7 @@ fn at_rest(reduced: &ReducedModel, seed: u64) -> AtRest {
     let idle = Controls {
         outputs: [0.0; 16],
         armed: false,
+        motor_test: false,
         lockstep: true,
     };
     let (mut h2, mut v2, mut eph, mut epv, mut fixes) = (0.0, 0.0, 0.0, 0.0, 0usize);

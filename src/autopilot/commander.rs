@@ -60,6 +60,15 @@ pub struct OrbitRequest {
     pub speed_mps: Option<f64>,
 }
 
+/// A DO_MOTOR_TEST to start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorTest {
+    pub channel: usize,
+    /// 0 to 1.
+    pub thrust: f32,
+    pub duration: Duration,
+}
+
 /// A DO_REPOSITION target.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reposition {
@@ -241,6 +250,10 @@ pub struct CommanderState {
     pending_current: Option<u16>,
     pending_speed: Option<(SpeedKind, Option<f32>)>,
     pending_home: Option<Option<GeoPoint>>,
+    pending_roi: Option<Option<GeoPoint>>,
+    pending_motor_test: Option<MotorTest>,
+    /// The geofence is checked (DO_FENCE_ENABLE; on at boot).
+    pub fence_enabled: bool,
     /// STATUSTEXTs to send, drained each period.
     texts: Vec<(MavSeverity, String)>,
     /// A mode was ever asked for: until then, sticks appearing while
@@ -269,6 +282,9 @@ impl CommanderState {
             pending_current: None,
             pending_speed: None,
             pending_home: None,
+            pending_roi: None,
+            pending_motor_test: None,
+            fence_enabled: true,
             texts: Vec::with_capacity(8),
             mode_chosen: false,
         }
@@ -288,6 +304,14 @@ impl CommanderState {
 
     pub fn take_home(&mut self) -> Option<Option<GeoPoint>> {
         self.pending_home.take()
+    }
+
+    pub fn take_roi(&mut self) -> Option<Option<GeoPoint>> {
+        self.pending_roi.take()
+    }
+
+    pub fn take_motor_test(&mut self) -> Option<MotorTest> {
+        self.pending_motor_test.take()
     }
 
     pub fn drain_texts(&mut self) -> std::vec::Drain<'_, (MavSeverity, String)> {
@@ -422,6 +446,39 @@ impl CommanderState {
                         speed_mps,
                     })),
                 );
+                Outcome::Accepted
+            }
+            Request::Roi(roi) => {
+                self.pending_roi = Some(roi);
+                Outcome::Accepted
+            }
+            // No fence check while disabled; a breach being flagged ends
+            // with it (the failsafe runs again if the ship is still out
+            // when the fence comes back).
+            Request::FenceEnable(on) => {
+                self.fence_enabled = on;
+                Outcome::Accepted
+            }
+            // PX4 (`Commander::handle_command_motor_test`, removed in 1.14
+            // with the move to ACTUATOR_TEST, whose rule is the same):
+            // denied while armed. On the ground too: a disarmed ship aloft
+            // (a terminated flight) is no place for a motor test.
+            Request::MotorTest {
+                channel,
+                thrust,
+                duration,
+            } => {
+                if self.armed {
+                    return Outcome::Denied("Motor test denied: armed".into());
+                }
+                if self.in_air() {
+                    return Outcome::Denied("Motor test denied: not landed".into());
+                }
+                self.pending_motor_test = Some(MotorTest {
+                    channel,
+                    thrust,
+                    duration,
+                });
                 Outcome::Accepted
             }
         }
@@ -766,6 +823,43 @@ mod tests {
             c.take_transition(),
             Some(Transition::Takeoff { alt_msl_m: 500.0 })
         );
+    }
+
+    #[test]
+    fn motor_tests_only_disarmed_on_the_ground_and_fence_switch() {
+        let mut c = CommanderState::new();
+        let test = Request::MotorTest {
+            channel: 1,
+            thrust: 0.3,
+            duration: Duration::from_secs(2),
+        };
+        assert_eq!(c.request(test.clone(), &ok()), Outcome::Accepted);
+        assert_eq!(
+            c.take_motor_test(),
+            Some(MotorTest {
+                channel: 1,
+                thrust: 0.3,
+                duration: Duration::from_secs(2)
+            })
+        );
+        c.request(Request::Arm { force: false }, &ok());
+        assert_eq!(
+            c.request(test.clone(), &ok()),
+            Outcome::Denied("Motor test denied: armed".into())
+        );
+        c.update_landed(5.0, true, false);
+        c.request(Request::Disarm { force: true }, &ok());
+        assert_eq!(
+            c.request(test, &ok()),
+            Outcome::Denied("Motor test denied: not landed".into())
+        );
+        assert_eq!(c.take_motor_test(), None);
+
+        assert!(c.fence_enabled, "on at boot");
+        c.request(Request::FenceEnable(false), &ok());
+        assert!(!c.fence_enabled);
+        c.request(Request::FenceEnable(true), &ok());
+        assert!(c.fence_enabled);
     }
 
     #[test]

@@ -60,6 +60,9 @@ const ALT_REACHED: f64 = 1.0;
 /// Most plain items (DO_*) processed in one update: a DO_JUMP onto itself
 /// repeats forever without hanging the loop.
 const ITEMS_PER_UPDATE: usize = 16;
+/// Closer to the region of interest than this (m, over the ground), its
+/// bearing is no direction: the hold keeps its own heading.
+const ROI_MIN_DISTANCE: f64 = 1.0;
 /// Shortest look-ahead along a leg, m.
 const MIN_LOOKAHEAD: f64 = 5.0;
 
@@ -467,6 +470,8 @@ pub struct Guidance {
     cruise: Option<f64>,
     climb: Option<f64>,
     sink: Option<f64>,
+    /// The region of interest (DO_SET_ROI_LOCATION), local NED.
+    roi: Option<Vector3<f64>>,
 }
 
 impl Default for Guidance {
@@ -483,7 +488,18 @@ impl Guidance {
             cruise: None,
             climb: None,
             sink: None,
+            roi: None,
         }
+    }
+
+    /// DO_SET_ROI_LOCATION (`None`: DO_SET_ROI_NONE). PX4's navigator
+    /// stores it as `vehicle_roi` (`navigator_main.cpp`) and a multicopter
+    /// turns its yaw to it. An airship must face its air velocity when it
+    /// moves, so the ROI is the heading of a hold: the controller keeps it
+    /// once the ship is still through the air ([`Setpoint::yaw`]) and flies
+    /// nose first into the wind or towards the hold point otherwise.
+    pub fn set_roi(&mut self, roi: Option<Vector3<f64>>) {
+        self.roi = roi;
     }
 
     pub fn task(&self) -> &Task {
@@ -620,7 +636,12 @@ impl Guidance {
             Task::Idle => return None,
             Task::Hold(h) => {
                 let speed = h.speed.unwrap_or(cruise);
-                fly_to(ctx, h.from, &h.target, speed, true, h.yaw)
+                let to_roi = self
+                    .roi
+                    .map(|r| r.xy() - ctx.xy())
+                    .filter(|d| d.norm() > ROI_MIN_DISTANCE);
+                let yaw = to_roi.map(|d| d.y.atan2(d.x)).or(h.yaw);
+                fly_to(ctx, h.from, &h.target, speed, true, yaw)
             }
             Task::Takeoff { xy, down } => {
                 let target = Vector3::new(xy.x, xy.y, *down);

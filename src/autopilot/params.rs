@@ -136,6 +136,8 @@ pub const TABLE: &[Def] = &[
     float("COM_DISARM_PRFLT", 10.0, -1.0, 300.0, "s", "Disarm this long after arming if the ship has not taken off; 0 or less: never"),
     int("COM_DL_LOSS_T", 10, 5.0, 300.0, "s", "Silence after which the data link counts as lost"),
     int("COM_LOW_BAT_ACT", 0, 0.0, 3.0, "", "Low battery action: 0 warn, 2 land, 3 return at critical, land at emergency"),
+    // PX4 `commander_params.c`: the actuator and motor test interface.
+    int("COM_MOT_TEST_EN", 1, 0.0, 1.0, "", "Motor test (MAV_CMD_DO_MOTOR_TEST) while disarmed: 0 refused, 1 taken"),
     int("COM_OBL_RC_ACT", 0, 0.0, 7.0, "", "Offboard loss action: 0 Position, 1 Altitude, 2 Stabilized, 3 Return, 4 Land, 5 Hold, 6 Terminate, 7 Disarm"),
     float("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Silence of the offboard setpoints after which they count as lost"),
     int("COM_RCL_EXCEPT", 0, 0.0, 7.0, "", "Modes in which stick loss is ignored: bit 0 Mission, 1 Hold, 2 Offboard"),

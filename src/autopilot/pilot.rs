@@ -118,6 +118,8 @@ pub struct Pilot {
     sticks_missing_at_arming: bool,
     /// PX4's vibration metrics of the IMU samples received.
     vibration: Vibration,
+    /// The DO_MOTOR_TEST running: its motor, thrust and end.
+    motor_test: Option<(usize, f32, Duration)>,
 }
 
 /// What flies the ship this period.
@@ -168,6 +170,7 @@ impl Pilot {
             link_now: Duration::ZERO,
             sticks_missing_at_arming: true,
             vibration: Vibration::default(),
+            motor_test: None,
         }
     }
 
@@ -341,23 +344,44 @@ impl Pilot {
                 .drain_texts()
                 .map(|(severity, text)| Report::Text(severity, text)),
         );
-        // Disarmed, every output is zero (PX4 `PWMSim`: disarmed values).
+        // Disarmed, every output is zero (PX4 `PWMSim`: disarmed values)
+        // but the motor under test.
+        let mut mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        let test = self.motor_test(now);
         let controls = if self.commander.armed {
+            mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
             controls
         } else {
-            [0.0; 16]
+            let mut zero = [0.0; 16];
+            if let Some((channel, thrust)) = test {
+                zero[channel] = thrust;
+                mode |= MavModeFlag::MAV_MODE_FLAG_TEST_ENABLED;
+            }
+            zero
         };
         self.fill_status(uplink.plans);
-        let mut mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-        if self.commander.armed {
-            mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-        }
         HIL_ACTUATOR_CONTROLS_DATA {
             time_usec: now.as_micros() as u64,
             flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
             controls,
             mode,
         }
+    }
+
+    /// The motor under test now and its thrust, as PX4's output modules
+    /// run a `test_motor` (`MixingOutput::updateSubscriptions`, 1.13): a
+    /// new test replaces the last, a thrust of zero stops it, arming or its
+    /// timeout ends it.
+    fn motor_test(&mut self, now: Duration) -> Option<(usize, f32)> {
+        if let Some(t) = self.commander.take_motor_test() {
+            self.motor_test = (t.thrust > 0.0).then_some((t.channel, t.thrust, now + t.duration));
+        }
+        if self.commander.armed || self.motor_test.is_some_and(|(.., end)| now >= end) {
+            self.motor_test = None;
+        }
+        self.motor_test
+            .map(|(channel, thrust, _)| (channel, thrust))
+            .filter(|&(channel, _)| channel < 16)
     }
 
     /// The local frame of the estimator's origin, and home at the first fix.
@@ -525,6 +549,9 @@ impl Pilot {
             follow,
             hull_length: plant.length,
         };
+        if let Some(roi) = self.commander.take_roi() {
+            self.guidance.set_roi(roi.map(|p| ctx.point(&p)));
+        }
         if let Some((kind, speed)) = self.commander.take_speed() {
             self.guidance.change_speed(kind, speed);
         }
@@ -737,7 +764,7 @@ impl Pilot {
             c.failsafes.battery = level;
         }
 
-        let breach = if c.armed && c.landed != LandedState::OnGround {
+        let breach = if c.armed && c.landed != LandedState::OnGround && c.fence_enabled {
             fence::check(
                 &nav.position,
                 home,

@@ -63,6 +63,18 @@ pub enum Request {
         radius_m: Option<f64>,
         speed_mps: Option<f64>,
     },
+    /// Point the ship at a region of interest (DO_SET_ROI_LOCATION);
+    /// `None`: no more (DO_SET_ROI_NONE).
+    Roi(Option<GeoPoint>),
+    /// DO_FENCE_ENABLE: whether the geofence is checked.
+    FenceEnable(bool),
+    /// DO_MOTOR_TEST: spin the motor on output `channel` at `thrust` (0 to
+    /// 1) for `duration`, disarmed and on the ground.
+    MotorTest {
+        channel: usize,
+        thrust: f32,
+        duration: Duration,
+    },
 }
 
 /// The commander's answer to a [`Request`].

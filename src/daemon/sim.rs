@@ -181,6 +181,7 @@ fn no_controls() -> Controls {
     Controls {
         outputs: [0.0; 16],
         armed: false,
+        motor_test: false,
         lockstep: false,
     }
 }

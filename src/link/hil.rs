@@ -202,6 +202,10 @@ pub struct Controls {
     /// MAV_MODE_FLAG_SAFETY_ARMED in `mode`: without it PX4 is disarmed and
     /// the simulator gives no thrust.
     pub armed: bool,
+    /// MAV_MODE_FLAG_TEST_ENABLED in `mode`: the embedded autopilot runs a
+    /// motor test (DO_MOTOR_TEST) while disarmed, and the motor it drives
+    /// spins. PX4 never sets it, so under PX4 disarmed stays thrustless.
+    pub motor_test: bool,
     /// `flags` bit 0: PX4 runs in lockstep.
     pub lockstep: bool,
 }
@@ -240,6 +244,7 @@ pub fn controls(m: &HIL_ACTUATOR_CONTROLS_DATA) -> Result<Controls, BadControls>
     Ok(Controls {
         outputs,
         armed: m.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        motor_test: m.mode.contains(MavModeFlag::MAV_MODE_FLAG_TEST_ENABLED),
         lockstep: m.flags.bits() & 1 != 0,
     })
 }
@@ -271,6 +276,7 @@ impl ControlsGuard {
                     _ => Controls {
                         outputs: [0.0; 16],
                         armed: false,
+                        motor_test: false,
                         lockstep: true,
                     },
                 }
@@ -350,6 +356,7 @@ mod tests {
         let good = Controls {
             outputs: [0.5; 16],
             armed: true,
+            motor_test: false,
             lockstep: true,
         };
         assert_eq!(guard.accept(Ok(good)), good);

@@ -572,6 +572,102 @@ impl Commands {
                     false,
                 );
             }
+            // PX4 has no case for DO_PAUSE_CONTINUE (`Commander::handle_command`
+            // answers it UNSUPPORTED); its ground stations pause a mission by
+            // switching to Hold (MAVSDK `MissionImpl::pause_mission_async`,
+            // QGroundControl's Pause) and continue it by switching back to
+            // Mission, which resumes at the current item
+            // (`Mission::on_activation`). The command does just that, as
+            // MAVLink defines it: param1 0 holds where the ship can stop,
+            // 1 flies on from the current item.
+            MAV_CMD_DO_PAUSE_CONTINUE => match p1 {
+                0.0 => Request::SetMode(Px4Mode::HOLD),
+                1.0 => Request::SetMode(Px4Mode::MISSION),
+                _ => {
+                    return (
+                        deny(
+                            ctx.texts,
+                            &format!("Pause/continue param1 {p1} is neither 0 nor 1"),
+                        ),
+                        false,
+                    );
+                }
+            },
+            // As a command, loiter at x, y, z with no end: a reposition to
+            // there and Hold (MAVLink: a latitude and longitude of 0, or
+            // left open, is here). PX4 itself only sends it
+            // (`Navigator::check_traffic`) and answers it UNSUPPORTED.
+            MAV_CMD_NAV_LOITER_UNLIM => {
+                let here = Command {
+                    position: match c.position {
+                        Position::Long(x, y) if x == 0.0 && y == 0.0 => {
+                            Position::Long(f32::NAN, f32::NAN)
+                        }
+                        Position::Int(0, 0, frame) => Position::Int(i32::MAX, i32::MAX, frame),
+                        p => p,
+                    },
+                    ..*c
+                };
+                let target = match here.target_within_reach(ctx, "Loiter denied: ") {
+                    Ok(t) => t,
+                    Err(e) => return (deny(ctx.texts, &e), false),
+                };
+                Request::Reposition {
+                    target,
+                    speed_mps: None,
+                    yaw_deg: None,
+                }
+            }
+            // PX4's navigator starts the mission at its DO_LAND_START item,
+            // a marker passed at once, with a landing after it; without one
+            // the answer is CANCELLED (`Navigator::run`,
+            // `get_land_start_available`, `hasMissionLandStart`).
+            MAV_CMD_DO_LAND_START => {
+                let items = &ctx.store.mission().items;
+                let marker = items
+                    .iter()
+                    .position(|i| i.command == MAV_CMD_DO_LAND_START)
+                    .filter(|&m| items[m..].iter().any(|i| i.command == MAV_CMD_NAV_LAND));
+                let Some(first) = marker.and_then(|m| u16::try_from(m).ok()) else {
+                    ctx.texts.push(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Planned mission landing not available",
+                    );
+                    return (MavResult::MAV_RESULT_CANCELLED, false);
+                };
+                Request::MissionStart { first, last: 0 }
+            }
+            // PX4's navigator stores the ROI whatever the mode and accepts
+            // it (`Navigator::run`, `vehicle_roi`); how the airship faces it
+            // is guidance's (`Guidance::set_roi`).
+            MAV_CMD_DO_SET_ROI_LOCATION => match c.target_within_reach(ctx, "ROI denied: ") {
+                Ok(t) => Request::Roi(Some(t)),
+                Err(e) => return (deny(ctx.texts, &e), false),
+            },
+            MAV_CMD_DO_SET_ROI_NONE => Request::Roi(None),
+            // PX4 answers DO_FENCE_ENABLE UNSUPPORTED; this is MAVLink's and
+            // ArduPilot's (`GCS_MAVLINK::handle_command_do_fence_enable`):
+            // 0 disable, 1 enable, 2 disable the floor only. The fence here
+            // has no floor (GF_MAX_VER_DIST is a ceiling), so 2 changes
+            // nothing.
+            MAV_CMD_DO_FENCE_ENABLE => match p1 {
+                0.0 => Request::FenceEnable(false),
+                1.0 => Request::FenceEnable(true),
+                2.0 => return (MavResult::MAV_RESULT_ACCEPTED, false),
+                _ => {
+                    return (
+                        deny(
+                            ctx.texts,
+                            &format!("Fence enable param1 {p1} is not 0, 1 or 2"),
+                        ),
+                        false,
+                    );
+                }
+            },
+            MAV_CMD_DO_MOTOR_TEST => match motor_test(ctx, c) {
+                Ok(request) => request,
+                Err(result) => return (result, false),
+            },
             MAV_CMD_REQUEST_MESSAGE => return (self.request_message(ctx, p1, p2, out), false),
             // The older request MAVSDK alternates with REQUEST_MESSAGE(148).
             MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
@@ -661,6 +757,52 @@ pub fn unknown(
             target_system: from.system_id,
             target_component: from.component_id,
         })
+}
+
+/// DO_MOTOR_TEST as PX4 1.13 read it (`Commander::handle_command_motor_test`):
+/// refused unless COM_MOT_TEST_EN; param1 the motor (1-based, PX4's motor
+/// order), param2 the throttle type (only MOTOR_TEST_THROTTLE_PERCENT, 0),
+/// param3 the throttle in per cent (0 to 100), param4 the timeout (s; 0 or
+/// more than 3 s: 3 s), param5 the motor count (more than one:
+/// UNSUPPORTED). Disarmed and landed are the commander's to check.
+fn motor_test(ctx: &mut Context, c: &Command) -> Result<Request, MavResult> {
+    let [p1, p2, p3, p4] = c.params;
+    // PX4 reads COMMAND_INT's x as param5 in degE7 (`handle_message_command_int`).
+    let p5 = match c.position {
+        Position::Long(x, _) => x,
+        Position::Int(x, ..) => x as f32 * 1e-7,
+    };
+    let round = |p: f32| (p + 0.5) as i32;
+    if ctx.params.int("COM_MOT_TEST_EN") != 1 {
+        return Err(deny(ctx.texts, "Motor test denied: COM_MOT_TEST_EN is 0"));
+    }
+    if round(p2) != 0 || round(p5) > 1 {
+        return Err(MavResult::MAV_RESULT_UNSUPPORTED);
+    }
+    let motor = round(p1);
+    let channel = usize::try_from(motor - 1)
+        .ok()
+        .and_then(|i| ctx.motor_channels.get(i).copied());
+    let Some(channel) = channel else {
+        return Err(deny(
+            ctx.texts,
+            &format!("Motor test denied: no motor {motor}"),
+        ));
+    };
+    if !p3.is_finite() {
+        return Err(deny(ctx.texts, "Motor test denied: no throttle"));
+    }
+    let timeout_ms = (p4 * 1000.0 + 0.5) as i32;
+    let timeout_ms = if timeout_ms <= 0 || timeout_ms > 3000 {
+        3000
+    } else {
+        timeout_ms
+    };
+    Ok(Request::MotorTest {
+        channel,
+        thrust: (p3 / 100.0).clamp(0.0, 1.0),
+        duration: Duration::from_millis(timeout_ms as u64),
+    })
 }
 
 /// The result for an outcome; refusals are also reported as STATUSTEXT.
@@ -1309,5 +1451,262 @@ mod tests {
                 Request::SetMissionCurrent(2)
             ]
         );
+    }
+
+    #[test]
+    fn pause_continue_and_loiter_unlimited() {
+        let mut h = Harness::new();
+        let p1 = |v: f32| [v, NAN, NAN, NAN, NAN, NAN, NAN];
+        assert_eq!(
+            h.result(MAV_CMD_DO_PAUSE_CONTINUE, p1(0.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_PAUSE_CONTINUE, p1(1.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_PAUSE_CONTINUE, p1(2.0)),
+            MAV_RESULT_DENIED
+        );
+        assert_eq!(
+            h.commander.requests,
+            [
+                Request::SetMode(Px4Mode::HOLD),
+                Request::SetMode(Px4Mode::MISSION)
+            ]
+        );
+        h.commander.requests.clear();
+
+        // A position, then lat/lon 0 (here) in both frames.
+        h.long(
+            GCS,
+            MAV_CMD_NAV_LOITER_UNLIM,
+            [NAN, NAN, NAN, NAN, 47.398, 8.546, 510.0],
+        );
+        h.long(
+            GCS,
+            MAV_CMD_NAV_LOITER_UNLIM,
+            [NAN, NAN, NAN, NAN, 0.0, 0.0, NAN],
+        );
+        h.send(
+            API,
+            int(
+                MAV_CMD_NAV_LOITER_UNLIM,
+                MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                [NAN; 4],
+                0,
+                0,
+                25.0,
+            ),
+        );
+        let here = flying().global.unwrap();
+        let targets: Vec<_> = h
+            .commander
+            .requests
+            .iter()
+            .map(|r| match r {
+                Request::Reposition {
+                    target,
+                    speed_mps: None,
+                    yaw_deg: None,
+                } => *target,
+                r => panic!("{r:?}"),
+            })
+            .collect();
+        assert!((targets[0].lat_deg - 47.398).abs() < 1e-5 && targets[0].alt_msl_m == 510.0);
+        assert_eq!(
+            (targets[1].lat_deg, targets[1].lon_deg, targets[1].alt_msl_m),
+            (here.lat_deg, here.lon_deg, here.alt_msl_m)
+        );
+        assert_eq!(
+            (targets[2].lat_deg, targets[2].alt_msl_m),
+            (here.lat_deg, HOME.alt_msl_m + 25.0)
+        );
+        // Beyond NAV_TGT_MAX_DIST: refused.
+        assert_eq!(
+            h.result(
+                MAV_CMD_NAV_LOITER_UNLIM,
+                [NAN, NAN, NAN, NAN, 48.0, 8.546, 510.0]
+            ),
+            MAV_RESULT_DENIED
+        );
+        assert_eq!(h.commander.requests.len(), 3);
+    }
+
+    #[test]
+    fn land_start_jumps_to_the_marker_of_a_landing() {
+        let mut h = Harness::new();
+        let item = |command| MissionItem {
+            command,
+            frame: ItemFrame::GlobalRelativeAlt,
+            autocontinue: true,
+            params: [0.0; 4],
+            x: 473_977_420,
+            y: 85_455_940,
+            z: 20.0,
+        };
+        let store = |h: &mut Harness, items| {
+            h.services
+                .missions
+                .store_mut()
+                .clone_from(&MissionStore::with_mission(items));
+        };
+        // A marker with no landing after it is no landing sequence.
+        store(
+            &mut h,
+            vec![
+                item(MAV_CMD_NAV_WAYPOINT),
+                item(MAV_CMD_NAV_LAND),
+                item(MAV_CMD_DO_LAND_START),
+                item(MAV_CMD_NAV_WAYPOINT),
+            ],
+        );
+        let out = h.long(GCS, MAV_CMD_DO_LAND_START, [NAN; 7]);
+        assert_eq!(only_ack(&out).result, MAV_RESULT_CANCELLED);
+        assert!(texts(&out)[0].2.contains("landing not available"));
+        store(
+            &mut h,
+            vec![
+                item(MAV_CMD_NAV_WAYPOINT),
+                item(MAV_CMD_NAV_WAYPOINT),
+                item(MAV_CMD_DO_LAND_START),
+                item(MAV_CMD_NAV_WAYPOINT),
+                item(MAV_CMD_NAV_LAND),
+            ],
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_LAND_START, [NAN; 7]),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.commander.requests,
+            [Request::MissionStart { first: 2, last: 0 }]
+        );
+    }
+
+    #[test]
+    fn roi_and_fence_enable() {
+        let mut h = Harness::new();
+        assert_eq!(
+            h.result(
+                MAV_CMD_DO_SET_ROI_LOCATION,
+                [0.0, NAN, NAN, NAN, 47.3982, 8.5459, 490.0]
+            ),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_SET_ROI_NONE, [0.0; 7]),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(
+                MAV_CMD_DO_SET_ROI_LOCATION,
+                [0.0, NAN, NAN, NAN, 95.0, 8.5459, 490.0]
+            ),
+            MAV_RESULT_DENIED
+        );
+        let Request::Roi(Some(roi)) = h.commander.requests[0] else {
+            panic!("{:?}", h.commander.requests)
+        };
+        assert!((roi.lat_deg - 47.3982).abs() < 1e-5 && roi.alt_msl_m == 490.0);
+        assert_eq!(h.commander.requests[1..], [Request::Roi(None)]);
+        h.commander.requests.clear();
+
+        let p1 = |v: f32| [v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(
+            h.result(MAV_CMD_DO_FENCE_ENABLE, p1(0.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_FENCE_ENABLE, p1(1.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        // No floor to disable: accepted, nothing asked.
+        assert_eq!(
+            h.result(MAV_CMD_DO_FENCE_ENABLE, p1(2.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_FENCE_ENABLE, p1(3.0)),
+            MAV_RESULT_DENIED
+        );
+        assert_eq!(
+            h.commander.requests,
+            [Request::FenceEnable(false), Request::FenceEnable(true)]
+        );
+    }
+
+    #[test]
+    fn motor_test_as_px4_reads_it() {
+        let mut h = Harness::with(Params::default(), vec![0, 1, 2]);
+        // Motor 2 at 30 % for 2 s; then a 10 s timeout is PX4's 3 s and
+        // a throttle above 100 % is full.
+        let test = |motor, value, timeout| [motor, 0.0, value, timeout, 0.0, NAN, NAN];
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, test(2.0, 30.0, 2.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, test(3.0, 150.0, 10.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, test(1.0, 10.0, 0.0)),
+            MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            h.commander.requests,
+            [
+                Request::MotorTest {
+                    channel: 1,
+                    thrust: 0.3,
+                    duration: Duration::from_secs(2)
+                },
+                Request::MotorTest {
+                    channel: 2,
+                    thrust: 1.0,
+                    duration: Duration::from_secs(3)
+                },
+                Request::MotorTest {
+                    channel: 0,
+                    thrust: 0.1,
+                    duration: Duration::from_secs(3)
+                },
+            ]
+        );
+        // No such motor; a throttle type other than per cent, several
+        // motors (UNSUPPORTED, as PX4); no throttle.
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, test(4.0, 30.0, 1.0)),
+            MAV_RESULT_DENIED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, test(0.0, 30.0, 1.0)),
+            MAV_RESULT_DENIED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, [1.0, 1.0, 30.0, 1.0, 0.0, NAN, NAN]),
+            MAV_RESULT_UNSUPPORTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, [1.0, 0.0, 30.0, 1.0, 2.0, NAN, NAN]),
+            MAV_RESULT_UNSUPPORTED
+        );
+        assert_eq!(
+            h.result(MAV_CMD_DO_MOTOR_TEST, test(1.0, NAN, 1.0)),
+            MAV_RESULT_DENIED
+        );
+        assert_eq!(h.commander.requests.len(), 3);
+        // COM_MOT_TEST_EN 0: denied.
+        let mut params = Params::default();
+        params
+            .set("COM_MOT_TEST_EN", crate::autopilot::params::Value::Int(0))
+            .unwrap();
+        let mut h = Harness::with(params, vec![0, 1, 2]);
+        let out = h.long(GCS, MAV_CMD_DO_MOTOR_TEST, test(1.0, 20.0, 1.5));
+        assert_eq!(only_ack(&out).result, MAV_RESULT_DENIED);
+        assert!(texts(&out)[0].2.contains("COM_MOT_TEST_EN"));
+        assert!(h.commander.requests.is_empty());
     }
 }

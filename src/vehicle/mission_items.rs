@@ -93,6 +93,9 @@ fn class(plan: PlanType, command: MavCmd) -> Option<Class> {
             | MAV_CMD_NAV_DELAY
             | MAV_CMD_DO_JUMP
             | MAV_CMD_DO_CHANGE_SPEED
+            // The start of a landing sequence: a marker passed at once, where
+            // MAV_CMD_DO_LAND_START jumps to (PX4 ignores its position too).
+            | MAV_CMD_DO_LAND_START
             // Payload items: MAVSDK adds them whenever a mission item sets
             // a gimbal angle or a camera action (`mission_impl.cpp`,
             // `convert_to_int_items`). The airship carries neither, so

@@ -124,12 +124,19 @@ pub struct Harness {
 
 impl Harness {
     pub fn new() -> Self {
+        Self::with(Params::default(), Vec::new())
+    }
+
+    /// With these parameters and motors (their output channels, motor 1
+    /// first).
+    pub fn with(params: Params, motors: Vec<usize>) -> Self {
         Harness {
             services: Services::new(
                 Identity::default(),
                 &[StreamProfile::Normal, StreamProfile::Onboard],
-                Params::default(),
-            ),
+                params,
+            )
+            .with_motors(motors),
             vehicle: flying(),
             commander: FakeCommander::accepting(),
             now: Duration::ZERO,
