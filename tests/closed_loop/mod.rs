@@ -22,8 +22,8 @@ use dirigible::simulator::Simulator;
 use dirigible::vehicle::telemetry::StreamProfile;
 use dirigible::vehicle::{Identity, Outgoing, Sender, Services};
 use mavlink::dialects::common::{
-    HEARTBEAT_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame, MavMessage,
-    MavMissionResult, MavMissionType, MavType,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame,
+    MavMessage, MavMissionResult, MavMissionType, MavResult, MavType,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -100,7 +100,18 @@ impl Flight {
             sim = sim.with_battery(Battery::new(&spec, &loaded.file.thrusters));
         }
         let pilot = Pilot::new(&sim.flight.model.reduced.airframe, &p, home());
-        let services = Services::new(Identity::default(), &[StreamProfile::Onboard], p);
+        // The thrusters in file order are PX4's motors, as `dirigible run` has them.
+        let motors = sim
+            .flight
+            .model
+            .reduced
+            .airframe
+            .thrusters
+            .iter()
+            .map(|t| t.channel)
+            .collect();
+        let services =
+            Services::new(Identity::default(), &[StreamProfile::Onboard], p).with_motors(motors);
         Flight {
             sim,
             pilot,
@@ -195,6 +206,33 @@ impl Flight {
             }
         }
         None
+    }
+
+    /// A COMMAND_LONG from the ground station; its COMMAND_ACK's result.
+    pub fn command(&mut self, command: MavCmd, p: [f32; 7]) -> MavResult {
+        self.handle(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }));
+        let mut result = None;
+        for o in &self.out {
+            if let MavMessage::COMMAND_ACK(a) = &o.message
+                && a.command == command
+            {
+                result = Some(a.result);
+            }
+        }
+        self.collect();
+        result.expect("every command is acknowledged")
     }
 
     pub fn request(&mut self, r: Request) -> Outcome {
