@@ -369,9 +369,12 @@ impl Pilot {
     }
 
     /// The motor under test now and its thrust, as PX4's output modules
-    /// run a `test_motor` (`MixingOutput::updateSubscriptions`, 1.13): a
-    /// new test replaces the last, a thrust of zero stops it, arming or its
-    /// timeout ends it.
+    /// run a `test_motor` (`MixingOutput::motorTest`, 1.13): a thrust of
+    /// zero stops it, its timeout ends it, and armed outputs take over. A
+    /// new test replaces the last (PX4 leaves the last motor running until
+    /// the common timeout). The thrust is the fraction of the motor's
+    /// forward thrust, reversible or not (PX4 spreads it over the output's
+    /// whole range, reverse included).
     fn motor_test(&mut self, now: Duration) -> Option<(usize, f32)> {
         if let Some(t) = self.commander.take_motor_test() {
             self.motor_test = (t.thrust > 0.0).then_some((t.channel, t.thrust, now + t.duration));
