@@ -36,9 +36,11 @@ class MissionRun:
         self._truth = None
 
     def wall_timeout(self, sim_seconds):
-        """Wall time for `sim_seconds` of flight, with a margin for a slower
-        machine than the speed factor promises."""
-        return 30.0 + 2.0 * sim_seconds / self.speed
+        """Wall time for `sim_seconds` of flight: a guard against a hang, not
+        a verdict, so its margin covers a machine three times slower than the
+        speed factor promises (two cores, each also running a CPU-bound
+        process: `DIRIGIBLE_TEST_STRESS=1`)."""
+        return 60.0 + 6.0 * sim_seconds / self.speed
 
     def stop(self):
         """Stops the daemon; returns its stderr."""
@@ -70,7 +72,8 @@ def mission_run(dirigible, daemons, tmp_path):
                 "--params", str(tmp_path / "params.toml"), *api_address(instance), *extra]
         if scenario is not None:
             args += ["--scenario", str(scenario)]
-        gcs = GcsListener()
+        # PX4 SITL instance N is system N + 1.
+        gcs = GcsListener(system_id=instance + 1)
         daemon = daemons(args, "Ctrl-C stops")
         run = MissionRun(daemon, instance, truth, tlog, gcs, speed)
         runs.append(run)

@@ -42,14 +42,17 @@ class GcsListener:
             "ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYS_STATUS",
             "EXTENDED_SYS_STATE", "BATTERY_STATUS", "HOME_POSITION"}
 
-    def __init__(self, port=14550):
+    def __init__(self, port=14550, system_id=None):
         # pymavlink's `development` dialect: `common` and the standard-mode
         # messages (AVAILABLE_MODES, CURRENT_MODE), which this pymavlink's
         # `common` does not have yet (the same wire format and CRCs).
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="development")
         self.messages = []  # (vehicle time s, wall time s, message)
         self.vehicle_time = 0.0
-        self.system_id = None
+        # The vehicle to record (None: every vehicle): the port hears every
+        # vehicle on the machine, a foreign one's heartbeats included.
+        self.only_system = system_id
+        self.system_id = system_id
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -61,6 +64,8 @@ class GcsListener:
             if m is None or m.get_type() not in self.KEEP:
                 continue
             if m.get_srcComponent() != 1:
+                continue
+            if self.only_system is not None and m.get_srcSystem() != self.only_system:
                 continue
             self.system_id = m.get_srcSystem()
             boot_ms = getattr(m, "time_boot_ms", None)

@@ -9,6 +9,7 @@ import asyncio
 import numpy as np
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.mission_raw import MissionItem
+from pymavlink.dialects.v20 import common as mavlink
 
 import fly_plan
 from mission_flight import HOME, GcsListener, Geodesy, read_truth
@@ -72,7 +73,8 @@ def test_three_airships_fly_three_missions_at_once(dirigible, daemons, tmp_path)
                       "--scenario", str(scenario), "--truth", str(truth),
                       "--params", str(tmp_path / "params.toml")], "Ctrl-C stops")
     try:
-        timeout_s = 30.0 + 2.0 * 400.0 / SPEED
+        # A guard against a hang, for a machine three times slower than SPEED.
+        timeout_s = 60.0 + 6.0 * 400.0 / SPEED
 
         async def all_three():
             return await asyncio.gather(*(fly_one(i, timeout_s) for i in range(COUNT)))
@@ -87,7 +89,9 @@ def test_three_airships_fly_three_missions_at_once(dirigible, daemons, tmp_path)
     # and each vehicle reported its own mission's items reached in order.
     with gcs._lock:
         heard = [m for _, _, m in gcs.messages]
-    systems = sorted({m.get_srcSystem() for m in heard if m.get_type() == "HEARTBEAT"})
+    # (The port hears every vehicle on the machine: the airships are ours.)
+    systems = sorted({m.get_srcSystem() for m in heard
+                      if m.get_type() == "HEARTBEAT" and m.type == mavlink.MAV_TYPE_AIRSHIP})
     print("heartbeats from system ids", systems)
     assert systems == [1, 2, 3]
     for sid in systems:

@@ -368,13 +368,17 @@ def test_current_item_is_set_and_broadcast(daemons, dirigible, tmp_path):
             await first(raw.subscribe_mission_progress(), lambda p: p.current == 4, 5.0)
 
     run_async(body())
+    # UDP 14550 hears every vehicle on the machine: only this one's count.
+    mine = v.system_id
     with v.gcs() as gcs:
         gcs.heard_from()
-        assert gcs.wait("MISSION_CURRENT", timeout=3.0).seq == 4
+        assert gcs.wait("MISSION_CURRENT", lambda m: m.get_srcSystem() == mine, timeout=3.0).seq == 4
         gcs.command_long(v, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 6)
-        ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
+        ack = gcs.wait("COMMAND_ACK", lambda m: m.get_srcSystem() == mine
+                       and m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
         assert ack.result == mavlink.MAV_RESULT_ACCEPTED, mavlink.enums["MAV_RESULT"][ack.result].name
-        assert gcs.wait("MISSION_CURRENT", lambda m: m.seq == 6, timeout=3.0).total == 10
+        assert gcs.wait("MISSION_CURRENT", lambda m: m.get_srcSystem() == mine and m.seq == 6,
+                        timeout=3.0).total == 10
 
 
 def test_download_survives_a_ground_station_retrying_at_its_own_pace(daemons, dirigible, tmp_path):

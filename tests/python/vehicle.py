@@ -51,7 +51,7 @@ class Vehicle:
 
     def api(self, **kw):
         """Listens where the vehicle's API link sends (MAVSDK's place)."""
-        return MavSocket.listen(self.api_remote_port, **kw)
+        return MavSocket.listen(self.api_remote_port, only_system=self.system_id, **kw)
 
     def api_client(self, **kw):
         """A second API client: sends to the vehicle's API port."""
@@ -60,7 +60,7 @@ class Vehicle:
     def gcs(self, **kw):
         """A ground station on UDP 14550 (one per machine)."""
         try:
-            return MavSocket.listen(GCS_REMOTE_PORT, **kw)
+            return MavSocket.listen(GCS_REMOTE_PORT, only_system=self.system_id, **kw)
         except OSError as e:
             raise RuntimeError(f"UDP {GCS_REMOTE_PORT}, the ground stations' port, is taken by another process "
                                f"(another test run?): {e}") from e
@@ -99,10 +99,14 @@ class MavSocket:
     the endpoint as a peer. `sim_ms` follows the vehicle's time_boot_ms
     (ATTITUDE and the other stamped messages)."""
 
-    def __init__(self, sock, remote, system_id=255, component_id=190, heartbeat=True):
+    def __init__(self, sock, remote, system_id=255, component_id=190, heartbeat=True, only_system=None):
         self.sock = sock
         self.remote = remote
         self.listening = remote is None
+        # A ground station's port hears every vehicle on the machine: with
+        # `only_system`, this endpoint keeps that vehicle's messages alone
+        # and answers only its address (as a ground station that selected it).
+        self.only_system = only_system
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
         self.heartbeat = heartbeat
@@ -168,11 +172,11 @@ class MavSocket:
             data, addr = self.sock.recvfrom(65535)
         except (socket.timeout, BlockingIOError):
             return []
-        if self.listening:
-            self.remote = addr
         msgs = []
         for m in self.mav.parse_buffer(data) or []:
             if m.get_type() == "BAD_DATA":
+                continue
+            if self.only_system is not None and m.get_srcSystem() != self.only_system:
                 continue
             self.received += 1
             t = getattr(m, "time_boot_ms", None)
@@ -180,6 +184,8 @@ class MavSocket:
                 self.sim_ms = t
                 self.sim_ms_wall = time.monotonic()
             msgs.append(m)
+        if self.listening and (msgs or self.only_system is None):
+            self.remote = addr
         return msgs
 
     def recv(self, timeout=1.0):
