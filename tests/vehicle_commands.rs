@@ -145,8 +145,11 @@ fn loiter_unlimited_holds_at_its_point_or_here() {
         worst = worst.max((f.truth_position().xy() - Vector2::new(0.0, 40.0)).norm())
     });
     println!("NAV_LOITER_UNLIM 40 m east: within {worst:.2} m of it for 30 s");
+    // At the point as the vehicle counts it: within NAV_ACC_RAD (5 m). The
+    // ship holds its estimated position, whose error follows the receiver's
+    // minute-long wander (the estimator's GPS wander state), and
     // COMMAND_LONG carries lat/lon as float32 (about 0.5 m here).
-    assert!(worst < 2.0);
+    assert!(worst < 5.0);
 
     // Latitude and longitude 0: hold here.
     f.request(Request::Reposition {
