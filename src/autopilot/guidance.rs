@@ -773,7 +773,11 @@ fn step_item(
                         .min((ctx.yaw_accel.max(0.0) * turn.abs()).sqrt());
                     let half = (0.5 * turn.abs()).tan();
                     if half > 1e-6 {
-                        let corner = (rate * radius / half).max(0.1);
+                        // Never slower over the ground than the wind blows:
+                        // slower, the ship is carried off round the corner
+                        // (the speed loop keeps the same floor).
+                        let wind = ctx.nav.wind_ne.map_or(0.0, |w| w.norm());
+                        let corner = (rate * radius / half).max(wind).max(0.1);
                         let to_corner = (target.xy() - here.xy()).norm();
                         speed =
                             speed.min((corner * corner + 2.0 * ctx.brake_accel * to_corner).sqrt());
