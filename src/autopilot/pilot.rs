@@ -330,6 +330,12 @@ impl Pilot {
         self.gyro_bias_z = finite(self.estimate.gyro_bias.z);
         self.update_frame();
         self.update_battery(dt);
+        // MISSION_SET_CURRENT needs the plan alone: taken at once, before
+        // there is a position to fly from (PX4's navigator sets the current
+        // item whatever the estimate), so MISSION_CURRENT reports it.
+        if let Some(seq) = self.commander.take_mission_current() {
+            self.guidance.set_current(uplink.plans.mission(), seq);
+        }
 
         let controls = match self.frame {
             Some((_, frame)) => self.fly(now, dt, &frame, uplink, reports),
@@ -557,9 +563,6 @@ impl Pilot {
         }
         if let Some((kind, speed)) = self.commander.take_speed() {
             self.guidance.change_speed(kind, speed);
-        }
-        if let Some(seq) = self.commander.take_mission_current() {
-            self.guidance.set_current(plan, seq);
         }
         if let Some(t) = self.commander.take_transition() {
             match t {
