@@ -653,7 +653,7 @@ impl Guidance {
                 sp
             }
             Task::Return(r) => {
-                let (sp, landed) = return_home(ctx, r, cruise);
+                let (sp, landed) = fly_return(ctx, r, cruise);
                 if landed {
                     events.push(Event::Landed);
                 }
@@ -923,7 +923,7 @@ fn step_item(
         }
         MAV_CMD_NAV_RETURN_TO_LAUNCH => {
             let r = m.rtl.get_or_insert_with(|| start_return(ctx));
-            let (sp, landed) = return_home(ctx, r, cruise);
+            let (sp, landed) = fly_return(ctx, r, cruise);
             if landed {
                 events.push(Event::Reached(seq));
                 events.push(Event::Landed);
@@ -1180,7 +1180,7 @@ fn start_return(ctx: &Context) -> Return {
 }
 
 /// One update of a return; true once landed at its destination.
-fn return_home(ctx: &Context, r: &mut Return, cruise: f64) -> (Setpoint, bool) {
+fn fly_return(ctx: &Context, r: &mut Return, cruise: f64) -> (Setpoint, bool) {
     let here = ctx.nav.position;
     match r {
         Return::Climb { xy, down, to } => {

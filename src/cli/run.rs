@@ -11,7 +11,7 @@ use super::world::{fleet, per_instance};
 use crate::autopilot::GeoPoint;
 use crate::autopilot::pilot::Pilot;
 use crate::config::LoadedModel;
-use crate::daemon::run::{self, HilTransport, Remotes, RunOptions, Vehicle};
+use crate::daemon::run::{self, HilTransport, LinkAddresses, RunOptions, Vehicle};
 use crate::daemon::vehicle_link::VehicleLink;
 use crate::daemon::{self, Recorder};
 use crate::link::Loss;
@@ -177,7 +177,7 @@ pub(crate) fn run(args: RunCmdArgs) -> Result<(), Failure> {
 /// --api-address (None: PX4's defaults). The ground station's address is
 /// every instance's, as PX4's instances all send to 14550; a named API
 /// port shifts with the instance.
-fn remotes(args: &RunCmdArgs, instance: u8) -> Result<Remotes, Failure> {
+fn link_addresses(args: &RunCmdArgs, instance: u8) -> Result<LinkAddresses, Failure> {
     let offset = instance - args.run.instance;
     let partner = |port: u16| args.partner.map(|ip| SocketAddr::new(ip, port));
     let api = match args.api_address {
@@ -188,7 +188,7 @@ fn remotes(args: &RunCmdArgs, instance: u8) -> Result<Remotes, Failure> {
         .gcs_tcp
         .map(|a| shifted(a, offset, "--gcs-tcp", args.run.count))
         .transpose()?;
-    Ok(Remotes {
+    Ok(LinkAddresses {
         gcs: args.gcs_address.or(partner(GCS_REMOTE_PORT)),
         api,
         gcs_tcp,
@@ -234,19 +234,14 @@ fn vehicle(
             .wrapping_add(u64::from(instance - args.run.instance) << 8),
         ..l
     });
-    let links = run::vehicle_links(instance, loss, identity.system_id, remotes(args, instance)?)
-        .map_err(Failure::Runtime)?;
-    // The model's thrusters in file order are PX4's MOTOR1, MOTOR2, … (the
-    // cloudship's: PWM_MAIN_FUNC 101, 102, 103 on channels 0, 1, 3).
-    let motors = sim
-        .flight
-        .model
-        .reduced
-        .airframe
-        .thrusters
-        .iter()
-        .map(|t| t.channel)
-        .collect();
+    let links = run::vehicle_links(
+        instance,
+        loss,
+        identity.system_id,
+        link_addresses(args, instance)?,
+    )
+    .map_err(Failure::Runtime)?;
+    let motors = sim.flight.model.reduced.airframe.motor_channels();
     // The TCP server streams as the GCS link does (PX4's normal profile).
     let profiles = [
         StreamProfile::Normal,

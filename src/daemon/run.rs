@@ -225,7 +225,7 @@ fn deliver(message: &MavMessage, pilot: &mut Pilot) {
 /// `None`: PX4 SITL's defaults for the instance, on loopback. `gcs_tcp`:
 /// where the ground stations' TCP server listens, if there is one.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Remotes {
+pub struct LinkAddresses {
     pub gcs: Option<SocketAddr>,
     pub api: Option<SocketAddr>,
     pub gcs_tcp: Option<SocketAddr>,
@@ -238,13 +238,13 @@ pub fn vehicle_links(
     instance: u8,
     loss: Option<Loss>,
     system_id: u8,
-    remotes: Remotes,
+    addresses: LinkAddresses,
 ) -> Result<Vec<VehicleLink>, String> {
-    let mut links = udp_links(instance, loss, system_id, remotes)?
+    let mut links = udp_links(instance, loss, system_id, addresses)?
         .into_iter()
         .map(VehicleLink::Udp)
         .collect::<Vec<_>>();
-    if let Some(addr) = remotes.gcs_tcp {
+    if let Some(addr) = addresses.gcs_tcp {
         let server = TcpClients::bind(addr, system_id, 1).map_err(|e| {
             bind_error(
                 &format!("tcp {addr}, the ground stations' TCP server of instance {instance}"),
@@ -261,11 +261,11 @@ fn udp_links(
     instance: u8,
     loss: Option<Loss>,
     system_id: u8,
-    remotes: Remotes,
+    addresses: LinkAddresses,
 ) -> Result<Vec<UdpLink>, String> {
     [
-        ("ground-station", UdpConfig::gcs(instance), remotes.gcs),
-        ("API", UdpConfig::api(instance), remotes.api),
+        ("ground-station", UdpConfig::gcs(instance), addresses.gcs),
+        ("API", UdpConfig::api(instance), addresses.api),
     ]
     .into_iter()
     .enumerate()

@@ -279,12 +279,11 @@ pub fn run(
     let end_us = options.duration_s.map(|d| (d * 1e6) as u64);
 
     while !stop.load(Ordering::SeqCst) && end_us.is_none_or(|e| time_us < e) {
-        let mut sent_us = Vec::with_capacity(airships.len());
         for (a, peer) in airships.iter_mut().zip(&mut peers) {
-            sent_us.push(peer.send_sensors(&mut a.sim, &mut a.recorder));
+            peer.send_sensors(&mut a.sim, &mut a.recorder);
         }
-        for ((a, peer), sent) in airships.iter_mut().zip(&mut peers).zip(sent_us) {
-            peer.await_answer(sent, a.sim.time_us, &mut a.recorder, stop);
+        for (a, peer) in airships.iter_mut().zip(&mut peers) {
+            peer.await_answer(a.sim.time_us, &mut a.recorder, stop);
         }
         if stop.load(Ordering::SeqCst) {
             break;
@@ -350,8 +349,9 @@ impl Peer {
     }
 
     /// Samples the sensors and sends them, with the truth message and the
-    /// heartbeat when due; the HIL_SENSOR's time.
-    fn send_sensors(&mut self, sim: &mut Simulator, recorder: &mut Recorder) -> u64 {
+    /// heartbeat when due. The HIL_SENSOR is stamped with the simulator's
+    /// time, which stays until the period is stepped.
+    fn send_sensors(&mut self, sim: &mut Simulator, recorder: &mut Recorder) {
         let frame = sim.sample();
         self.latest.update(&frame);
         self.outgoing.clear();
@@ -389,19 +389,13 @@ impl Peer {
             }
         }
         self.link.flush();
-        frame.time_us
     }
 
-    /// PX4's answer to the HIL_SENSOR of `sent_us`: in lockstep, waits for
-    /// it (or for `stop`); sets the controls of the next period.
-    fn await_answer(
-        &mut self,
-        sent_us: u64,
-        sim_us: u64,
-        recorder: &mut Recorder,
-        stop: &Arc<AtomicBool>,
-    ) {
-        let t = sim_us as f64 * 1e-6;
+    /// PX4's answer to the HIL_SENSOR of `sent_us` (the simulator's time):
+    /// in lockstep, waits for it (or for `stop`); sets the controls of the
+    /// next period.
+    fn await_answer(&mut self, sent_us: u64, recorder: &mut Recorder, stop: &Arc<AtomicBool>) {
+        let t = sent_us as f64 * 1e-6;
         let waited_since = Instant::now();
         let mut next_warning = WAIT_WARNING_EVERY;
         loop {

@@ -70,7 +70,8 @@ impl TcpClients {
     }
 
     /// The clients connected now.
-    pub fn clients(&self) -> usize {
+    #[cfg(test)]
+    fn clients(&self) -> usize {
         self.clients.len()
     }
 

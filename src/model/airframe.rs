@@ -111,6 +111,12 @@ pub struct Airframe {
 }
 
 impl Airframe {
+    /// The thrusters' output channels in file order: PX4's MOTOR1, MOTOR2, …
+    /// (the cloudship's: PWM_MAIN_FUNC 101, 102, 103 on channels 0, 1, 3).
+    pub fn motor_channels(&self) -> Vec<usize> {
+        self.thrusters.iter().map(|t| t.channel).collect()
+    }
+
     /// Resolves the model file's parts, fins and thrusters against the mesh
     /// and the patches' modal rows (`patches` in the order of
     /// `Attachments::patches`: parts with their own patch, then fins).

@@ -100,16 +100,7 @@ impl Flight {
             sim = sim.with_battery(Battery::new(&spec, &loaded.file.thrusters));
         }
         let pilot = Pilot::new(&sim.flight.model.reduced.airframe, &p, home());
-        // The thrusters in file order are PX4's motors, as `dirigible run` has them.
-        let motors = sim
-            .flight
-            .model
-            .reduced
-            .airframe
-            .thrusters
-            .iter()
-            .map(|t| t.channel)
-            .collect();
+        let motors = sim.flight.model.reduced.airframe.motor_channels();
         let services =
             Services::new(Identity::default(), &[StreamProfile::Onboard], p).with_motors(motors);
         Flight {
