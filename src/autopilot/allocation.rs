@@ -22,6 +22,16 @@
 //! shrinks with the cosine of the tilt, so in a hover with the thrust
 //! turned upwards the tail thruster does it alone. What one side cannot give
 //! (saturation) is passed to the other.
+//!
+//! Differential thrust tilted by τ also rolls the hull, tan τ times as much
+//! as it yaws, and nothing resists roll but the pendulum of the gondola under
+//! the envelope. PX4's allocator solves for every axis with the roll torque
+//! asked at zero (`airship_att_control` asks none); here the differential's
+//! share is the least-squares one over its yaw and roll moments with no roll
+//! asked, cos² τ of the yaw-only share. Before, a yaw demand beyond the tail
+//! in a hover (τ ≈ 80°) went to the differential as ±14 N on the cloudship:
+//! 5.7 N·m of roll per N·m of yaw, and a calm hold rocked at 20–30° RMS
+//! (`tests/flight_modes.rs`, offboard square).
 
 use nalgebra::{Rotation3, Unit, Vector3};
 
@@ -308,7 +318,15 @@ impl Allocator {
                     scale = scale.min(room.max(0.0));
                 }
             }
-            main_moment = wanted_main * scale;
+            // Least squares over the yaw and roll moments, no roll asked:
+            // the antisymmetric pair makes yaw Σk·δ and roll Σρ·δ, so the
+            // yaw it gives is Σk²/(Σk² + Σρ²) of the yaw-only share.
+            let rolls: f64 = self
+                .mains
+                .iter()
+                .map(|m| roll_arm(m, self.tilt).powi(2))
+                .sum();
+            main_moment = wanted_main * scale * arms / (arms + rolls);
         }
         let left = wanted - lateral_moment - main_moment;
         if left.abs() > 1e-9 && !self.laterals.is_empty() {
@@ -379,8 +397,17 @@ impl Allocator {
 
 /// Yaw moment per newton of a main thruster at a tilt, m.
 fn yaw_arm(m: &Main, tilt: f64) -> f64 {
+    moment_arm(m, tilt).z
+}
+
+/// Roll moment per newton of a main thruster at a tilt, m.
+fn roll_arm(m: &Main, tilt: f64) -> f64 {
+    moment_arm(m, tilt).x
+}
+
+fn moment_arm(m: &Main, tilt: f64) -> Vector3<f64> {
     let d = Rotation3::from_axis_angle(&m.axis, tilt) * m.direction;
-    m.position.cross(&d).z
+    m.position.cross(&d)
 }
 
 fn motor_range(m: &Main, thrust_max: f64) -> (f64, f64) {
@@ -487,6 +514,42 @@ mod tests {
             mz += t.point.position.cross(&f).z;
         }
         (fx, fup, mz)
+    }
+
+    /// In a hover the differential's moment is mostly roll (tan τ of its
+    /// yaw), which nothing but the pendulum resists: a yaw demand beyond the
+    /// tail's authority is not bought with roll. With the yaw-only least
+    /// norm the mains took the 2.2 N·m the tail could not give, and rolled
+    /// the hull by 7.5 N·m; least squares over yaw and roll, no roll asked,
+    /// gives cos² τ of that yaw and a tenth of the roll.
+    #[test]
+    fn hover_yaw_beyond_the_tail_does_not_roll_the_hull() {
+        let airframe = cloudship();
+        let mut a = Allocator::new(&airframe);
+        let hover = Demand {
+            force_x: 0.6,
+            force_up: 3.3,
+            yaw_moment: 6.0,
+        };
+        let out = settle(&mut a, &hover);
+        let tilt = a.tilt();
+        let (mut roll, mut yaw_mains) = (0.0, 0.0);
+        for t in airframe.thrusters.iter().filter(|t| t.tilt.is_some()) {
+            let d = Rotation3::from_axis_angle(&Vector3::y_axis(), tilt) * t.direction;
+            let m = t
+                .point
+                .position
+                .cross(&(d * f64::from(out.controls[t.channel]) * t.max_thrust));
+            roll += m.x;
+            yaw_mains += m.z;
+        }
+        println!(
+            "tilt {:.0}°: the mains yaw {yaw_mains:.2} N·m and roll {roll:.2} N·m; {:.2} N·m made of 6",
+            tilt.to_degrees(),
+            out.yaw_moment
+        );
+        assert!(tilt.to_degrees() > 70.0);
+        assert!(roll.abs() < 1.0, "{roll} N·m of roll");
     }
 
     #[test]
