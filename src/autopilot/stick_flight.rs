@@ -118,7 +118,11 @@ impl StickFlight {
                     limits.brake_accel,
                     f("MPC_XY_CRUISE"),
                 );
-                (sp, None)
+                // Centred, the ship picks the heading that holds the
+                // point; the yaw stick, deflected, steers it whatever the
+                // hold needs (PX4's POSCTL: the yaw stick is always the
+                // pilot's).
+                (sp, (yaw != 0.0).then_some(heading))
             }
         } else {
             (wind + along * (pitch * speed), Some(heading))
