@@ -177,6 +177,16 @@ pub struct EstimatorConfig {
     pub gps_correlation_s: f64,
     /// Differential-pressure white noise per sample, Pa.
     pub diff_pressure_noise_pa: f64,
+    /// Airspeed error the pitot's fusion allows for on top of that noise,
+    /// m/s (EKF2_EAS_NOISE, PX4's default 1.4 m/s): the probe's error is not
+    /// white but the slow error of the flow it samples (the hull's own flow
+    /// field at the nose, the bending slope of its axis, the sideslip of a
+    /// turning airship). Fused as white noise of 1 Pa, hundreds of samples a
+    /// second would make a wind component seen only at a few degrees off the
+    /// nose look known to centimetres per second, and a 0.05 m/s error along
+    /// the nose then became a 0.6 m/s wind across it that was never there
+    /// (measured on the cloudship in calm air, with a hold pointing into it).
+    pub airspeed_noise_m_s: f64,
     /// Wind random walk, m/s²/√Hz (EKF2_WIND_NSD).
     pub wind_noise: f64,
     /// Least airspeed at which the pitot is used, m/s (EKF2_ARSP_THR).
@@ -276,6 +286,7 @@ impl Default for EstimatorConfig {
             height_reference: HeightReference::Baro,
             gps_correlation_s: 60.0,
             diff_pressure_noise_pa: 1.0,
+            airspeed_noise_m_s: 1.4,
             wind_noise: 0.05,
             min_airspeed_m_s: 2.0,
             wind_reset_timeout_s: 5.0,
@@ -992,16 +1003,25 @@ impl Estimator {
             .max(self.wind_started_us);
         let stale = last_good
             .is_none_or(|t| now.saturating_sub(t) > seconds_to_us(self.cfg.wind_reset_timeout_s));
-        // Start (or, after a run of rejections, restart) the wind where the
-        // airspeed, taken along the hull (no sideslip), puts it, as EKF2's
-        // resetWindUsingAirspeed does, which picks the branch with the flow
-        // from ahead. Only on a reading well clear of the sensor's noise, so
-        // that noise at rest cannot start it.
+        // Start (or, after a run of rejections, restart) the wind's
+        // component along the nose where the airspeed puts it, as EKF2's
+        // resetWindUsingAirspeed does (it picks the branch with the flow from
+        // ahead). EKF2 also takes the flow across the nose as zero, which
+        // holds for an aeroplane but not for an airship, which slides
+        // sideways through the air as it turns: that component keeps its
+        // estimate, its variance reset. Only on a reading well clear of the
+        // sensor's noise, so that noise at rest cannot start it.
         if stale {
             if dp_pa < 5.0 * noise {
                 return;
             }
-            self.x.wind = (self.x.velocity - forward * airspeed).xy();
+            let ahead = forward.xy();
+            if ahead.norm() > 1e-3 {
+                let ahead = ahead / ahead.norm();
+                // forward·(v − w) = airspeed, with w horizontal.
+                let along = (forward.dot(&self.x.velocity) - airspeed) / forward.xy().norm();
+                self.x.wind += ahead * (along - ahead.dot(&self.x.wind));
+            }
             for i in WIND..WIND + 2 {
                 self.p.row_mut(i).fill(0.0);
                 self.p.column_mut(i).fill(0.0);
@@ -1009,7 +1029,8 @@ impl Estimator {
             }
             self.wind_started_us = Some(now);
         }
-        let obs = observations::dynamic_pressure(&self.x, dp_pa, density, noise * noise);
+        let u_var = (density * airspeed * self.cfg.airspeed_noise_m_s).powi(2);
+        let obs = observations::dynamic_pressure(&self.x, dp_pa, density, noise * noise + u_var);
         let wind = Vector3::new(self.x.wind.x, self.x.wind.y, 0.0);
         if forward.dot(&(self.x.velocity - wind)) <= 0.0 {
             return;
