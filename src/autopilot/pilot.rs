@@ -120,6 +120,8 @@ pub struct Pilot {
     vibration: Vibration,
     /// The DO_MOTOR_TEST running: its motor, thrust and end.
     motor_test: Option<(usize, f32, Duration)>,
+    /// Where the IMU sits from the CG, body axes, m (PX4's EKF2_IMU_POS_X/Y/Z).
+    imu_position: Vector3<f64>,
 }
 
 /// What flies the ship this period.
@@ -171,6 +173,10 @@ impl Pilot {
             sticks_missing_at_arming: true,
             vibration: Vibration::default(),
             motor_test: None,
+            imu_position: airframe
+                .sensors
+                .as_ref()
+                .map_or_else(Vector3::zeros, |s| s.imu.position),
         }
     }
 
@@ -480,16 +486,25 @@ impl Pilot {
         }
     }
 
+    /// The estimate as the controllers fly it. The velocity is the CG's, not
+    /// the IMU's: the estimator follows the IMU, in the gondola 0.9 m below
+    /// the cloudship's CG, and the hull's roll pendulum (3.6 rad/s) swings it
+    /// sideways at up to 1 m/s while the CG hardly moves. Flown on, that
+    /// swing drove the thrusters at the pendulum's frequency. EKF2 likewise
+    /// gives its outputs at the body origin, taking off the lever arm's
+    /// ω × r (`output_predictor.cpp`, `_imu_pos_body`, EKF2_IMU_POS_*).
     fn navigation(&self) -> Navigation {
         let e = &self.estimate;
+        let attitude = if e.attitude.coords.iter().all(|c| c.is_finite()) {
+            e.attitude
+        } else {
+            UnitQuaternion::identity()
+        };
+        let lever = attitude.transform_vector(&finite3(e.rates_body).cross(&self.imu_position));
         Navigation {
-            attitude: if e.attitude.coords.iter().all(|c| c.is_finite()) {
-                e.attitude
-            } else {
-                UnitQuaternion::identity()
-            },
+            attitude,
             position: finite3(e.position_ned),
-            velocity: finite3(e.velocity_ned),
+            velocity: finite3(e.velocity_ned - lever),
             wind_ne: e.wind_ned.map(|w| finite3(w).xy()),
             yaw_rate: self.controller.yaw_rate(),
         }
