@@ -291,3 +291,56 @@ fn follow_target_keeps_the_distance_behind_a_walking_target() {
     f.run_for(30.0, |_| {});
     assert!((f.truth_position() - here).xy().norm() < 5.0);
 }
+
+fn position_ned(p: [f64; 3], yaw: f64) -> Input {
+    Input::Offboard(Offboard::Trajectory(Trajectory {
+        position: TargetPosition::Local(p),
+        velocity: [f64::NAN; 3],
+        velocity_frame: VelocityFrame::Ned,
+        yaw,
+        yaw_rate: f64::NAN,
+    }))
+}
+
+/// MAVSDK's `offboard_position_ned.py`: the corners of a 20 m square at
+/// 10 m with yaw 0, each reached as the vehicle estimates it (within 1 m,
+/// slower than 0.2 m/s: the mission test's criterion) within 60 s, then
+/// held for 20 s within 1 m RMS of where the ship stays (issue 12's
+/// acceptance 2). Not met: holding a yaw, the ship corrects no error across
+/// its nose below the 3 m at which it turns to the point, and each spot turn
+/// to yaw 0 pushes it sideways by the tail's side force. Over seeds 1–8, at
+/// the 24 corners where it had to turn, its estimate settled 0.65–2.8 m off
+/// (1.6 m on average, more than 1 m at 21) and did not come within 1 m in
+/// 60 s at 10; its holds kept within 0.10–1.25 m RMS of where it stayed.
+#[test]
+#[ignore = "open: a hold with a yaw cannot correct an error across the nose below 3 m (see the doc comment)"]
+fn offboard_position_square_holds_each_corner() {
+    let mut f = airborne("cloudship");
+    let start = f.pilot.estimate().position_ned;
+    let hold_start = move |_: &Flight| Some(position_ned([start.x, start.y, -10.0], 0.0));
+    stream(&mut f, 0.5, hold_start, |_| {});
+    assert_eq!(
+        f.request(Request::SetMode(Px4Mode::OFFBOARD)),
+        Outcome::Accepted
+    );
+    for (north, east) in [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 0.0)] {
+        let corner = Vector2::new(north, east);
+        let input = move |_: &Flight| Some(position_ned([north, east, -10.0], 0.0));
+        let reached = |f: &Flight| {
+            let e = f.pilot.estimate();
+            (e.position_ned.xy() - corner).norm() < 1.0 && e.velocity_ned.xy().norm() < 0.2
+        };
+        let t0 = f.now;
+        while !reached(&f) && (f.now - t0).as_secs_f64() < 60.0 {
+            stream(&mut f, 0.05, input, |_| {});
+        }
+        let took = (f.now - t0).as_secs_f64();
+        assert!(reached(&f), "corner ({north}, {east}) not reached in 60 s");
+        let mut held = Vec::new();
+        stream(&mut f, 20.0, input, |f| held.push(f.truth_position().xy()));
+        let mean = held.iter().sum::<Vector2<f64>>() / held.len() as f64;
+        let spread = rms(&held.iter().map(|p| (p - mean).norm()).collect::<Vec<_>>());
+        println!("corner ({north}, {east}): reached in {took:.0} s, held within {spread:.2} m RMS");
+        assert!(spread <= 1.0, "corner ({north}, {east}): {spread:.2} m RMS");
+    }
+}
