@@ -186,7 +186,27 @@ impl Allocator {
             .iter()
             .map(|m| yaw_arm(m, tilt).abs() * m.max_thrust)
             .sum();
-        lateral + differential
+        lateral + differential * self.differential_share(tilt)
+    }
+
+    /// The share of the yaw-only least-norm differential the mains give at
+    /// a tilt. With lateral thrusters to yaw, it is the least squares over
+    /// the yaw and roll moments with no roll asked: the antisymmetric pair
+    /// makes yaw Σk·δ and roll Σρ·δ, so Σk²/(Σk² + Σρ²), cos² τ for mains
+    /// beside the CG. Without them (the Skyship) differential thrust is the
+    /// only yaw there is, and the whole of it is used: the heading is flown
+    /// and the roll left to the pendulum, as before.
+    fn differential_share(&self, tilt: f64) -> f64 {
+        if self.laterals.is_empty() {
+            return 1.0;
+        }
+        let yaws: f64 = self.mains.iter().map(|m| yaw_arm(m, tilt).powi(2)).sum();
+        let rolls: f64 = self.mains.iter().map(|m| roll_arm(m, tilt).powi(2)).sum();
+        if yaws + rolls > 0.0 {
+            yaws / (yaws + rolls)
+        } else {
+            0.0
+        }
     }
 
     /// The tilt the servo is believed to be at, rad.
@@ -318,15 +338,7 @@ impl Allocator {
                     scale = scale.min(room.max(0.0));
                 }
             }
-            // Least squares over the yaw and roll moments, no roll asked:
-            // the antisymmetric pair makes yaw Σk·δ and roll Σρ·δ, so the
-            // yaw it gives is Σk²/(Σk² + Σρ²) of the yaw-only share.
-            let rolls: f64 = self
-                .mains
-                .iter()
-                .map(|m| roll_arm(m, self.tilt).powi(2))
-                .sum();
-            main_moment = wanted_main * scale * arms / (arms + rolls);
+            main_moment = wanted_main * scale * self.differential_share(self.tilt);
         }
         let left = wanted - lateral_moment - main_moment;
         if left.abs() > 1e-9 && !self.laterals.is_empty() {

@@ -486,13 +486,18 @@ impl Pilot {
         }
     }
 
-    /// The estimate as the controllers fly it. The velocity is the CG's, not
-    /// the IMU's: the estimator follows the IMU, in the gondola 0.9 m below
-    /// the cloudship's CG, and the hull's roll pendulum (3.6 rad/s) swings it
-    /// sideways at up to 1 m/s while the CG hardly moves. Flown on, that
-    /// swing drove the thrusters at the pendulum's frequency. EKF2 likewise
-    /// gives its outputs at the body origin, taking off the lever arm's
-    /// ω × r (`output_predictor.cpp`, `_imu_pos_body`, EKF2_IMU_POS_*).
+    /// The estimate as the controllers fly it. The horizontal velocity is
+    /// the CG's, not the IMU's: the estimator follows the IMU, in the gondola
+    /// 0.9 m below the cloudship's CG, and the hull's roll pendulum
+    /// (3.6 rad/s) swings it sideways at up to 1 m/s while the CG hardly
+    /// moves. Flown on, that swing drove the thrusters at the pendulum's
+    /// frequency. EKF2 likewise gives its outputs at the body origin, taking
+    /// off the lever arm's ω × r (`output_predictor.cpp`, `_imu_pos_body`,
+    /// EKF2_IMU_POS_*). The vertical stays the IMU's, the derivative of the
+    /// height flown: the gondola is what meets the ground, and on the
+    /// Skyship, whose IMU is 6 m ahead of the CG, a hull rocking in pitch on
+    /// its gondola moves the CG up and down while the gondola stays put, and
+    /// the landing was never detected.
     fn navigation(&self) -> Navigation {
         let e = &self.estimate;
         let attitude = if e.attitude.coords.iter().all(|c| c.is_finite()) {
@@ -500,7 +505,8 @@ impl Pilot {
         } else {
             UnitQuaternion::identity()
         };
-        let lever = attitude.transform_vector(&finite3(e.rates_body).cross(&self.imu_position));
+        let mut lever = attitude.transform_vector(&finite3(e.rates_body).cross(&self.imu_position));
+        lever.z = 0.0;
         Navigation {
             attitude,
             position: finite3(e.position_ned),
