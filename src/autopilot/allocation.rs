@@ -26,9 +26,10 @@
 //! Differential thrust tilted by τ also rolls the hull, tan τ times as much
 //! as it yaws, and nothing resists roll but the pendulum of the gondola under
 //! the envelope. PX4's allocator solves for every axis with the roll torque
-//! asked at zero (`airship_att_control` asks none); here the differential's
-//! share is the least-squares one over its yaw and roll moments with no roll
-//! asked, cos² τ of the yaw-only share. Before, a yaw demand beyond the tail
+//! asked at zero (`airship_att_control` asks none); here, where lateral
+//! thrusters can yaw too, the differential's share is the least-squares one
+//! over its yaw and roll moments with no roll asked, cos² τ of the yaw-only
+//! share (without them, as on the Skyship, it is all the yaw there is). Before, a yaw demand beyond the tail
 //! in a hover (τ ≈ 80°) went to the differential as ±14 N on the cloudship:
 //! 5.7 N·m of roll per N·m of yaw, and a calm hold rocked at 20–30° RMS
 //! (`tests/flight_modes.rs`, offboard square).
