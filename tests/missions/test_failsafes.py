@@ -67,12 +67,17 @@ def test_geofence_breach_returns_to_launch(mission_run, mavsdk_fly, fly_plan_mod
         print("modes:", run.gcs.modes())
         print("STATUSTEXT:", run.gcs.statustexts())
     t_rtl, _, _ = in_rtl(run.gcs)
+    # The breach's moment is its STATUSTEXT's: the mode is seen in the next
+    # HEARTBEAT, up to a second (4 m at cruise speed) later.
+    t_breach = next(t for t, text in run.gcs.statustexts() if "geofence breached" in text)
     truth = run.truth()
     dist = np.hypot(truth["n_m"], truth["e_m"])
     after = between(truth, t_rtl, truth["t_s"][-1])
-    print(f"RTL at {t_rtl:.1f} s; farthest from home {dist.max():.1f} m (fence {radius} m); "
-          f"landed {dist[-1]:.1f} m from home")
-    assert dist[truth["t_s"] < t_rtl].max() <= radius + 2.0
+    at_breach = dist[truth["t_s"] <= t_breach].max()
+    print(f"breach at {t_breach:.2f} s, {at_breach:.1f} m from home; RTL seen at {t_rtl:.1f} s; "
+          f"farthest from home {dist.max():.1f} m (fence {radius} m); landed {dist[-1]:.1f} m from home")
+    assert t_breach <= t_rtl
+    assert at_breach <= radius + 2.0
     assert dist.max() < radius + 15.0 and dist[after][-1] < 5.0
 
 
