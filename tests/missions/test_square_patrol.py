@@ -106,18 +106,27 @@ def test_square_patrol_cloudship(mission_run, mavsdk_fly, plans, fly_plan_module
     assert att < 2.0 and horiz < 3.0 and vert < 1.5
 
 
-def imu_spectra(tlog):
+def imu_spectra(tlog, from_s):
     """Amplitude spectra of the vertical specific force and the pitch rate
-    in the HIL_SENSOR messages of a tlog, over the second half of it (in
-    flight), with their frequencies."""
+    in the HIL_SENSOR messages of a tlog from `from_s` of simulated time on
+    (the takeoff item reached: in flight), with their frequencies.
+
+    The whole flight, not its second half as before: a periodogram's peak
+    over its median is a noisy statistic (the flight follows the client's
+    wall clock), and over the half it ranged 4.4–7.9 for the first wet mode
+    in eight runs, two of them under the 5 asserted. Over the whole flight a
+    persistent mode gathers twice the record: 6.1–7.5 in three runs of this
+    build, 8.8–9.8 in two of the one before, whose controllers shook the
+    hull more."""
     conn = mavutil.mavlink_connection(str(tlog), dialect="common")
     samples = []
     while True:
         m = conn.recv_match(type="HIL_SENSOR")
         if m is None:
             break
-        samples.append((m.zacc, m.ygyro))
-    x = np.asarray(samples[len(samples) // 2:])
+        if m.time_usec * 1e-6 >= from_s:
+            samples.append((m.zacc, m.ygyro))
+    x = np.asarray(samples)
     x = (x - x.mean(axis=0)) * np.hanning(len(x))[:, None]
     return np.fft.rfftfreq(len(x), d=0.004), np.abs(np.fft.rfft(x, axis=0))
 
@@ -145,7 +154,8 @@ def test_square_patrol_skyship500(mission_run, mavsdk_fly, plans, fly_plan_modul
 
     # The hull's first two wet modes stand out in the logged IMU: a peak
     # within 2 % of each, well above the spectrum's level around it.
-    f, spectra = imu_spectra(run.tlog_path)
+    airborne = run.gcs.reached()[0][0]  # the takeoff item
+    f, spectra = imu_spectra(run.tlog_path, airborne)
     band = (f > 0.3) & (f < 3.0)
     for mode_hz in info["wet_frequencies_hz"][:2]:
         near = np.abs(f - mode_hz) <= 0.02 * mode_hz
