@@ -18,6 +18,12 @@ ANSWERS_FROM_S = 4.0
 STALL_AT_S = 6.0
 STALL_S = 3.0
 SPACING_M = 25.0
+# Until the first answer the simulator freewheels at the speed factor, and
+# the flights agree only if both stand-ins answer before ANSWERS_FROM_S: at
+# `max` that left a loaded machine a few tens of milliseconds to connect and
+# answer (it failed about one run in ten); at 10×, 0.4 s. Lockstep runs as
+# fast as the answers come either way.
+SPEED_FACTOR = "10"
 SCENARIO = ('model = "cloudship"\nduration_s = 1.0\n[initial]\nposition_ned_m = [0.0, 0.0, -30.0]\n'
             '[environment]\nground = false\nwind = { speed_mps = 2.0, from_deg = 250.0 }\n')
 
@@ -75,7 +81,7 @@ def fly(daemons, dirigible, tmp_path, count, stall_second):
     truth = tmp_path / f"truth-{count}.csv"
     port = two_free_ports()
     d = daemons([dirigible, "sim", "--count", str(count), "--tcp", f"127.0.0.1:{port}",
-                 "--spacing", str(SPACING_M), "--speed-factor", "max", "--duration", str(DURATION_S),
+                 "--spacing", str(SPACING_M), "--speed-factor", SPEED_FACTOR, "--duration", str(DURATION_S),
                  "--seed", "11", "--scenario", str(scenario), "--truth", str(truth)], "waiting for PX4")
     logs = [[] for _ in range(count)]
     stall = [STALL_AT_S, STALL_S] if stall_second else None
