@@ -171,17 +171,30 @@ fn loiter_unlimited_holds_at_its_point_or_here() {
         MAV_RESULT_ACCEPTED
     );
     let at = f.truth_position().xy();
-    f.run_for(60.0, |_| {});
+    f.run_for(40.0, |_| {});
+    // Held: over the last 20 s slow on average and within NAV_ACC_RAD of
+    // one place (a hold that turns to its point moves now and then, so the
+    // speed at one instant says little).
+    let (mut speeds, mut places) = (Vec::new(), Vec::new());
+    f.run_for(20.0, |f| {
+        speeds.push(ground_speed(f));
+        places.push(f.truth_position().xy());
+    });
+    let mean_speed = speeds.iter().sum::<f64>() / speeds.len() as f64;
+    let spread = places
+        .iter()
+        .map(|p| (p - places[0]).norm())
+        .fold(0.0, f64::max);
     let stopped = (f.truth_position().xy() - at).norm();
     println!(
-        "NAV_LOITER_UNLIM at 0, 0: holds {stopped:.1} m from where it was asked, {:.2} m/s",
-        ground_speed(&f)
+        "NAV_LOITER_UNLIM at 0, 0: holds {stopped:.1} m from where it was asked; over its last 20 s \
+         {mean_speed:.2} m/s on average, within {spread:.2} m"
     );
     assert!(
         f.truth_position().x < 40.0 - 10.0,
         "not flown on to the old target"
     );
-    assert!(ground_speed(&f) < 0.3);
+    assert!(mean_speed < 0.3 && spread < 5.0);
 }
 
 #[test]
