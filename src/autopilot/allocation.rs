@@ -517,16 +517,26 @@ mod tests {
     fn effect(airframe: &Airframe, controls: &[f32; 16], tilt: f64) -> (f64, f64, f64) {
         let (mut fx, mut fup, mut mz) = (0.0, 0.0, 0.0);
         for t in &airframe.thrusters {
-            let mut d = t.direction;
-            if t.tilt.is_some() {
-                d = Rotation3::from_axis_angle(&Vector3::y_axis(), tilt) * d;
-            }
-            let f = d * f64::from(controls[t.channel]) * t.max_thrust;
+            let (f, m) = thrust_of(t, controls, tilt);
             fx += f.x;
             fup -= f.z;
-            mz += t.point.position.cross(&f).z;
+            mz += m.z;
         }
         (fx, fup, mz)
+    }
+
+    /// A thruster's force and moment about the CG for `controls`, body axes.
+    fn thrust_of(
+        t: &crate::model::airframe::Thruster,
+        controls: &[f32; 16],
+        tilt: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let mut d = t.direction;
+        if t.tilt.is_some() {
+            d = Rotation3::from_axis_angle(&Vector3::y_axis(), tilt) * d;
+        }
+        let f = d * f64::from(controls[t.channel]) * t.max_thrust;
+        (f, t.point.position.cross(&f))
     }
 
     /// In a hover the differential's moment is mostly roll (tan τ of its
@@ -548,11 +558,7 @@ mod tests {
         let tilt = a.tilt();
         let (mut roll, mut yaw_mains) = (0.0, 0.0);
         for t in airframe.thrusters.iter().filter(|t| t.tilt.is_some()) {
-            let d = Rotation3::from_axis_angle(&Vector3::y_axis(), tilt) * t.direction;
-            let m = t
-                .point
-                .position
-                .cross(&(d * f64::from(out.controls[t.channel]) * t.max_thrust));
+            let (_, m) = thrust_of(t, &out.controls, tilt);
             roll += m.x;
             yaw_mains += m.z;
         }
